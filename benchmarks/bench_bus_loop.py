@@ -30,10 +30,10 @@ from bridge.inprocess import InProcessBus
 from bridge.master import format_report
 from bridge.codec import Cia402Codec
 from plant_fmu.plant import PlantFmu
-from sofntsm.hardware import DirectHardware
-from sofntsm.loop import GridReference, run_loop
+from core.hardware import DirectHardware
+from core.loop import GridReference, run_loop
 from sofntsm.run import make_controller
-from sofntsm.scenario import load_scenario
+from core.scenario import load_scenario
 
 PAPER = os.path.join(os.path.dirname(__file__), "..", "scenarios", "paper.toml")
 

@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from plant_fmu.plant import PlantFmu
-from sofntsm.hardware import DirectHardware
-from sofntsm.loop import GridReference, run_loop
+from core.hardware import DirectHardware
+from core.loop import GridReference, run_loop
 from sofntsm.run import configure_plant, run_direct
-from sofntsm.scenario import load_scenario
+from core.scenario import load_scenario
 
 PAPER = Path(__file__).parents[1] / "scenarios" / "paper.toml"
 

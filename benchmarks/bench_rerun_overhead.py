@@ -26,7 +26,7 @@ from pathlib import Path
 
 from sofntsm.rerun_log import start_run_rrd, write_run_rrd
 from sofntsm.run import run_direct, write_run_dir
-from sofntsm.scenario import load_scenario
+from core.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -13,5 +13,4 @@ One module per layer, one job each:
     master         controller side: the HardwareInterface over the bus
     canlog, dbc    candump logs of a run, the DBC that decodes them
     inprocess      master and virtual drives in one process (`virtual`)
-    commands       `sofntsm drive` and `sofntsm control`
 """

@@ -41,7 +41,7 @@ from bridge.pdo import PdoLayout, PdoLayoutError
 from bridge.timing import Mode
 from bridge.wire import WireCounters, count_unhandled, is_unsupported
 from plant_fmu.plant import PlantError, PlantFmu, PlantState
-from sofntsm.measurement import MeasurementStage
+from core.measurement import MeasurementStage
 
 log = logging.getLogger(__name__)
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from sofntsm.spec import InputFileError, SpecError, SpecReader, read_toml
+from core.spec import InputFileError, SpecError, SpecReader, read_toml
 
 DEFAULT_DRIVE_CONFIG = Path(__file__).parent / "drives" / "virtual_two_link.toml"
 TOP_LEVEL_KEYS = ("description", "eds", "bus", "timing", "joints")

@@ -15,7 +15,7 @@ from bridge.drive_config import DriveConfig, load_drive_config
 from bridge.master import Cia402Master
 from bridge.timing import Mode
 from plant_fmu.plant import PlantFmu
-from sofntsm.scenario import PLANT_JOINTS, Scenario
+from core.scenario import PLANT_JOINTS, Scenario
 
 
 def resolve_drive_config(drive_config: DriveConfig | str | Path | None) -> DriveConfig:

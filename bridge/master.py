@@ -34,7 +34,7 @@ from bridge.drive_config import DriveConfig
 from bridge.pdo import PdoLayout
 from bridge.timing import MODES, CycleTimes, Mode, freeze_collector, percentiles_us, period_us, release_collector
 from bridge.wire import WireCounters, count_unhandled, is_unsupported
-from sofntsm.hardware import JointSample, SafeStop, check_torque
+from core.hardware import JointSample, SafeStop, check_torque
 
 _FRAME_BITS = [frame_bits(n) for n in range(9)]
 _EMCY_TEXT = {cia402.EMCY_RPDO_TIMEOUT: "RPDO timeout", cia402.EMCY_COMMUNICATION: "SYNC lost",

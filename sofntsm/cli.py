@@ -33,7 +33,7 @@ def _fmu_build(args: argparse.Namespace) -> int:
 
 
 def _load(args: argparse.Namespace):
-    from sofntsm.scenario import load_scenario
+    from core.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     if getattr(args, "duration", None) is not None:
@@ -117,7 +117,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _compare(args: argparse.Namespace) -> int:
     from plant_fmu.plant import PlantFmu
-    from sofntsm.metrics import format_table
+    from core.metrics import format_table
     from sofntsm.run import PAPER_CONTROLLERS, write_bus_json, write_run_dir
     from sofntsm.trace_writer import trace_writer
 
@@ -185,7 +185,7 @@ def _transport(parser: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from bridge import commands as bus_commands
+    from sofntsm import bus_commands
     from controller.registry import CONTROLLERS
 
     parser = argparse.ArgumentParser(prog="sofntsm", description=__doc__)
@@ -231,8 +231,8 @@ def _terminated(signum, frame) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from bridge.commands import BAD_INPUT
-    from sofntsm.scenario import ScenarioError
+    from sofntsm.bus_commands import BAD_INPUT
+    from core.scenario import ScenarioError
 
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     in_main_thread = threading.current_thread() is threading.main_thread()

@@ -2,7 +2,7 @@
 Rerun blueprint (the paper's Figs 3-8, or Figs 12-14 for a comparison) and the metrics as Markdown
 tables in Table 4's layout.
 
-A run folder holds trace.csv (flat columns, as sofntsm.trace.Trace.columns names them: t, q1, q2,
+A run folder holds trace.csv (flat columns, as core.trace.Trace.columns names them: t, q1, q2,
 q_desired1, ..., m2) and metrics.json ({"controller", "scenario", "events": [{"t_s", "text"}],
 "metrics": RunMetrics.to_dict() or null, ...}, as sofntsm.run.run_summary writes it). A comparison
 folder holds one such folder per controller. matplotlib is the optional extra "report", imported on
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sofntsm.metrics import JointMetrics, RunMetrics, format_markdown_table
+from core.metrics import JointMetrics, RunMetrics, format_markdown_table
 from sofntsm.rerun_log import (COMPARISON_FIGURES, GHOST_COLOR, PAPER_FIGURES, UNITS, Figure, component_labels,
                                controller_color, event_rows, figure_panels, series_colors, series_name,
                                unplaced_signals)

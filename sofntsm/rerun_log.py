@@ -31,7 +31,7 @@ if TYPE_CHECKING:
     import rerun.blueprint as rrb
 
     from sofntsm.run import CompletedRun
-    from sofntsm.trace import Trace
+    from core.trace import Trace
 
 APPLICATION_ID = "sofntsm"
 TIMELINE = "sim_time"  # simulated time, s (stored by rerun as a duration in ns)

@@ -18,10 +18,10 @@ import numpy as np
 from controller.base import Controller
 from controller.registry import CONTROLLERS
 from plant_fmu.plant import PlantFmu, PlantParameterError
-from sofntsm.hardware import DirectHardware, HardwareInterface
-from sofntsm.loop import GridReference, RunResult, run_loop
-from sofntsm.metrics import RunMetrics, compute_metrics
-from sofntsm.scenario import Scenario, ScenarioError
+from core.hardware import DirectHardware, HardwareInterface
+from core.loop import GridReference, RunResult, run_loop
+from core.metrics import RunMetrics, compute_metrics
+from core.scenario import Scenario, ScenarioError
 
 PAPER_CONTROLLERS = ("sofntsm", "boukattaya", "mobayen")  # the paper's Section 4 comparison
 

@@ -13,10 +13,10 @@ import pytest
 from bridge.codec import Cia402Codec
 from bridge.drive_config import DriveConfig, load_drive_config
 from plant_fmu.plant import PlantFmu
-from sofntsm.hardware import DirectHardware
-from sofntsm.loop import GridReference, RunResult, run_loop
+from core.hardware import DirectHardware
+from core.loop import GridReference, RunResult, run_loop
 from sofntsm.run import make_controller
-from sofntsm.scenario import Scenario, load_scenario
+from core.scenario import Scenario, load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 

@@ -9,8 +9,8 @@ import pytest
 
 from bridge.codec import Cia402Codec
 from plant_fmu.plant import PlantFmu
-from sofntsm.hardware import DirectHardware
-from sofntsm.measurement import Identity
+from core.hardware import DirectHardware
+from core.measurement import Identity
 
 
 @pytest.fixture

@@ -1,4 +1,4 @@
-"""`sofntsm drive` and `sofntsm control` (bridge.commands), here both in this process on one
+"""`sofntsm drive` and `sofntsm control` (sofntsm.bus_commands), here both in this process on one
 `virtual` channel, the drive command in a thread (tests/vcan runs them as two processes)."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import uuid
 import numpy as np
 import pytest
 
-from bridge.commands import EXIT_BAD_INPUT, EXIT_OK, EXIT_SAFE_STOP, register
+from sofntsm.bus_commands import EXIT_BAD_INPUT, EXIT_OK, EXIT_SAFE_STOP, register
 from tests.bridge.conftest import SCENARIOS, run_direct
 
 

@@ -145,7 +145,7 @@ def test_non_finite_torque_never_reaches_the_wire(paper, config):
             self.n += 1
             return np.array([np.nan, tau[1]]) if self.n > self.k else tau
 
-    from sofntsm.loop import GridReference, run_loop
+    from core.loop import GridReference, run_loop
     from sofntsm.run import make_controller
 
     scenario = paper.with_duration(0.2)

@@ -15,7 +15,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from bridge.bus import BusSpec  # noqa: E402
 from bridge.drive_config import load_drive_config  # noqa: E402
 from bridge.inprocess import InProcessBus  # noqa: E402
-from sofntsm.scenario import load_scenario  # noqa: E402
+from core.scenario import load_scenario  # noqa: E402
 from tests.bridge.conftest import SCENARIOS, run, run_direct  # noqa: E402
 
 

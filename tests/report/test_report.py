@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from sofntsm.metrics import JointMetrics, RunMetrics, format_markdown_table
+from core.metrics import JointMetrics, RunMetrics, format_markdown_table
 from sofntsm.report import read_trace_csv, write_report
-from sofntsm.trace import Trace
+from core.trace import Trace
 
 DT = 1e-3  # s
 N = 400

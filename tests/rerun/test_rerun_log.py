@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sofntsm.rerun_log import log_comparison, log_run, write_comparison_rrd, write_run_rrd
-from sofntsm.trace import Trace
+from core.trace import Trace
 from tests.rerun.rrd import blueprint_views, entity_paths, entity_rows, scalar_series, static_components
 
 DT = 1e-3  # s
@@ -201,7 +201,7 @@ def test_comparison_records_each_controller_beside_the_others(tmp_path):
 
 def test_a_real_run_of_the_paper_scenario(tmp_path, fmu3):
     from sofntsm.run import run_direct
-    from sofntsm.scenario import load_scenario
+    from core.scenario import load_scenario
 
     from tests.rerun.rrd import RrdReader
 

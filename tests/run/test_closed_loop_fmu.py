@@ -8,7 +8,7 @@ import pytest
 
 from controller.two_link import TwoLinkArm
 from sofntsm.run import run_direct
-from sofntsm.scenario import load_scenario
+from core.scenario import load_scenario
 
 SCENARIOS = Path(__file__).parents[2] / "scenarios"
 

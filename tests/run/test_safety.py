@@ -9,9 +9,9 @@ import pytest
 from controller.reference import ReferenceSample
 from plant_fmu.plant import PlantFmu
 from sofntsm.cli import EXIT_SAFE_STOP, main
-from sofntsm.hardware import DirectHardware
-from sofntsm.loop import run_loop
-from sofntsm.measurement import Identity
+from core.hardware import DirectHardware
+from core.loop import run_loop
+from core.measurement import Identity
 
 PAPER = (Path(__file__).parents[2] / "scenarios" / "paper.toml").resolve()
 

@@ -69,7 +69,7 @@ def _fail(command: str, message: str, code: int) -> int:
 
 def _scenario_and_config(args):
     from bridge.inprocess import resolve_drive_config
-    from sofntsm.scenario import load_scenario
+    from core.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     if getattr(args, "duration", None) is not None:
@@ -83,7 +83,7 @@ def drive_command(args: argparse.Namespace, stop: threading.Event | None = None)
     from bridge.timing import freeze_collector, release_collector
     from plant_fmu.plant import PlantFmu
     from sofntsm.run import configure_plant
-    from sofntsm.scenario import ScenarioError
+    from core.scenario import ScenarioError
 
     try:
         scenario, config = _scenario_and_config(args)
@@ -127,7 +127,7 @@ def drive_command(args: argparse.Namespace, stop: threading.Event | None = None)
 # --- controller side -----------------------------------------------------------------------------
 def control_command(args: argparse.Namespace) -> int:
     from controller.registry import CONTROLLERS
-    from sofntsm.scenario import ScenarioError
+    from core.scenario import ScenarioError
     from sofntsm.trace_writer import trace_writer
 
     try:
@@ -145,7 +145,7 @@ def control_command(args: argparse.Namespace) -> int:
 def _control(args: argparse.Namespace, scenario, config, controller: str, traced: bool, background) -> int:
     from bridge.canlog import CanLogRecorder
     from bridge.master import Cia402Master, DriveSetupError, format_report
-    from sofntsm.hardware import SafeStop
+    from core.hardware import SafeStop
     from sofntsm.run import run_summary, run_with_hardware, timing_series, write_bus_json, write_run_dir
     from sofntsm.trace_writer import trace_extra_writer
 
@@ -194,8 +194,8 @@ def _control(args: argparse.Namespace, scenario, config, controller: str, traced
 
 
 def main(argv: list[str] | None = None) -> int:
-    """`python -m bridge.commands drive|control ...`: the same commands without the rest of the CLI."""
-    parser = argparse.ArgumentParser(prog="python -m bridge.commands", description=__doc__.splitlines()[0])
+    """`python -m sofntsm.bus_commands drive|control ...`: the same commands without the rest of the CLI."""
+    parser = argparse.ArgumentParser(prog="python -m sofntsm.bus_commands", description=__doc__.splitlines()[0])
     register(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(argv)
     return args.handler(args)

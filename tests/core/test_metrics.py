@@ -5,7 +5,7 @@ import re
 import numpy as np
 import pytest
 
-from sofntsm.metrics import JointMetrics, RunMetrics, compute_metrics, format_table
+from core.metrics import JointMetrics, RunMetrics, compute_metrics, format_table
 
 DT = 1e-3  # s
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from controller.reference import ReferenceSample
-from sofntsm.references import (
+from core.references import (
     Constant,
     Exponential,
     MinJerk,

@@ -9,7 +9,7 @@ from typing import Literal, NamedTuple, Protocol
 import numpy as np
 
 from plant_fmu.plant import PlantFmu, PlantState
-from sofntsm.measurement import MeasurementStage
+from core.measurement import MeasurementStage
 
 Actuation = Literal["immediate", "next_period"]
 

@@ -17,9 +17,9 @@ import numpy as np
 
 from controller.registry import CONTROLLERS
 from controller.two_link import TwoLinkArm
-from sofntsm.measurement import MeasurementStage, measurement_from_spec
-from sofntsm.references import Reference, ReferenceCsvError, reference_from_spec
-from sofntsm.spec import InputFileError, SpecError, SpecReader, read_toml
+from core.measurement import MeasurementStage, measurement_from_spec
+from core.references import Reference, ReferenceCsvError, reference_from_spec
+from core.spec import InputFileError, SpecError, SpecReader, read_toml
 
 PLANT_JOINTS = 2  # the plant FMU is the paper's two-link arm
 MAX_SINUSOIDS = 4  # per joint, as the FMU offers

@@ -1,5 +1,5 @@
 """The fixed-period run loop: read the hardware, step the controller, write the torque, record.
-The same loop drives the in-process plant and the CAN bus master (see sofntsm.hardware)."""
+The same loop drives the in-process plant and the CAN bus master (see core.hardware)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import numpy as np
 
 from controller.base import Controller
 from controller.reference import Reference, ReferenceSample
-from sofntsm.hardware import HardwareInterface, SafeStop
-from sofntsm.trace import Trace
+from core.hardware import HardwareInterface, SafeStop
+from core.trace import Trace
 
 
 @dataclass

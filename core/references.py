@@ -21,7 +21,7 @@ from numpy.polynomial import Polynomial
 from numpy.typing import ArrayLike
 
 from controller.reference import ReferenceSample
-from sofntsm.spec import SpecError, SpecReader
+from core.spec import SpecError, SpecReader
 
 N_DERIVATIVES = 4
 """Orders carried by every term: the value and its first three time derivatives."""

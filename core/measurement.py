@@ -13,7 +13,7 @@ from typing import Any, Literal, Protocol
 import numpy as np
 from numpy.typing import ArrayLike
 
-from sofntsm.spec import SpecError, SpecReader
+from core.spec import SpecError, SpecReader
 
 NoiseTarget = Literal["q", "qdot", "both"]
 _NOISE_CHANNELS: dict[str, tuple[int, ...]] = {"q": (0,), "qdot": (1,), "both": (0, 1)}

@@ -3,8 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from sofntsm.measurement import Chain, GaussianNoise, Identity, Quantizer, measurement_from_spec
-from sofntsm.spec import SpecError
+from core.measurement import Chain, GaussianNoise, Identity, Quantizer, measurement_from_spec
+from core.spec import SpecError
 
 Q = np.array([0.2, 2.1])
 QDOT = np.array([0.0, -0.1])
