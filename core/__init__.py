@@ -7,6 +7,7 @@
     references   reference trajectories from scenario tables or CSV files
     measurement  the path from the plant's true state to what the controller sees (noise, quantization)
     loop         the fixed-period run loop: read, step the controller, write, record
+    events       what happened in a run, when, how serious
     trace        every signal at every period
     metrics      IAE, ITAE, ISV and the rest, per joint
 """

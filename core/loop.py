@@ -10,6 +10,7 @@ import numpy as np
 
 from controller.base import Controller
 from controller.reference import Reference, ReferenceSample
+from core.events import Event
 from core.hardware import HardwareInterface, SafeStop
 from core.trace import Trace
 
@@ -18,7 +19,7 @@ from core.trace import Trace
 class RunResult:
     trace: Trace
     safe_stop: str | None = None  # why the run ended in its safe state; None if it ran to the end
-    events: list[tuple[float, str]] = field(default_factory=list)  # (t in s, text)
+    events: list[Event] = field(default_factory=list)
 
 
 class GridReference:
@@ -66,5 +67,5 @@ def run_loop(controller: Controller, hardware: HardwareInterface, reference: Ref
     except SafeStop as stop:
         hardware.stop()
         result.safe_stop = str(stop)
-        result.events.append((trace["t"][-1] if trace.length else t0, f"safe stop: {stop}"))
+        result.events.append(Event(trace["t"][-1] if trace.length else t0, f"safe stop: {stop}", "error"))
     return result

@@ -103,8 +103,8 @@ def _run(args: argparse.Namespace) -> int:
           f"{run.wall_time_s:.2f} s ({run.real_time_factor:.1f}x real time)")
     if summary["metrics"]:
         print(format_run_metrics(summary["metrics"]))
-    for t, text in run.result.events:
-        print(f"  t = {t:.3f} s: {text}")
+    for event in run.result.events:
+        print(f"  t = {event.t_s:.3f} s: {event.text}")
     if run.bus_report:
         from bridge.master import format_report
 

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from core.events import Event
 from core.metrics import JointMetrics, RunMetrics, format_markdown_table
 from sofntsm.rerun_log import (COMPARISON_FIGURES, GHOST_COLOR, PAPER_FIGURES, UNITS, Figure, component_labels,
                                controller_color, event_rows, figure_panels, series_colors, series_name,
@@ -41,7 +42,7 @@ class RunData:
     scenario: str
     signals: dict[str, np.ndarray]  # by trace signal name: (n_steps,) or (n_steps, n)
     metrics: RunMetrics | None
-    events: list[tuple[float, str]]  # (t in s, text)
+    events: list[Event]
     summary: dict  # metrics.json as written
 
 
@@ -96,7 +97,7 @@ def read_run(run_dir: Path) -> RunData:
     summary = json.loads((run_dir / "metrics.json").read_text())
     return RunData(controller=summary.get("controller", run_dir.name), scenario=summary.get("scenario", ""),
                    signals=read_trace_csv(run_dir / "trace.csv"), metrics=_metrics_from_dict(summary.get("metrics")),
-                   events=[(float(e["t_s"]), e["text"]) for e in summary.get("events", [])], summary=summary)
+                   events=[Event(float(e["t_s"]), e["text"], e.get("severity", "info")) for e in summary.get("events", [])], summary=summary)
 
 
 def read_runs(folder: Path) -> list[RunData]:
@@ -154,7 +155,7 @@ def plot_figure(figure: Figure, run: RunData, out_dir: Path) -> Path | None:
     panels = figure_panels(figure, run.signals)
     if not panels:
         return None
-    colors, events = series_colors(run.signals), event_rows(run.events, run.signals)
+    colors, events = series_colors(run.signals), event_rows(run.events)
     page = _new_figure(7.0, 0.6 + 2.3 * len(panels))
     axes_list = page.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
     for axes, (title, members) in zip(axes_list, panels):
@@ -170,7 +171,7 @@ def plot_other_signals(run: RunData, out_dir: Path) -> Path | None:
     names = unplaced_signals(run.signals)
     if not names:
         return None
-    colors, events = series_colors(run.signals), event_rows(run.events, run.signals)
+    colors, events = series_colors(run.signals), event_rows(run.events)
     rows = -(-len(names) // 2)
     page = _new_figure(10.0, 0.6 + 2.3 * rows)
     axes_grid = page.subplots(rows, 2, sharex=True, squeeze=False)
@@ -201,7 +202,7 @@ def plot_overview(run: RunData, out_path: Path) -> Path | None:
     n_rows = len(rows) + bool(adaptive)
     page = _new_figure(5.0 * n_cols, 0.6 + 2.2 * n_rows)
     grid = page.add_gridspec(n_rows, n_cols)
-    colors, events = series_colors(run.signals), event_rows(run.events, run.signals)
+    colors, events = series_colors(run.signals), event_rows(run.events)
     t = run.signals["t"]
     for r, (figure, panels) in enumerate(rows):
         for c, (title, members) in enumerate(panels):
@@ -235,7 +236,7 @@ def plot_comparison_figure(figure: Figure, runs: Sequence[RunData], out_dir: Pat
             present = [(name, label) for name in figure.signals if name in run.signals and name not in figure.ghosts]
             colors = {member: controller_color(run.controller, k) for member in present}
             _draw_panel(axes, run.signals["t"], present, run.signals, colors, (), figure.unit,
-                        event_rows(run.events, run.signals) if k == 0 else [], label_prefix=f"{run.controller}: ")
+                        event_rows(run.events) if k == 0 else [], label_prefix=f"{run.controller}: ")
         axes.set_title(title, fontsize="medium")
     axes_list[-1].set_xlabel("t (s)")
     page.suptitle(f"{figure.title}: {first.scenario}, {len(runs)} controllers")
@@ -269,7 +270,7 @@ def _run_lines(run: RunData) -> list[str]:
         lines.append(f"{summary['duration_s']:g} s simulated at a {1e3 * summary['period_s']:g} ms control period.")
     if summary.get("safe_stop"):
         lines.append(f"**Safe stop:** {summary['safe_stop']}")
-    rows = event_rows(run.events, run.signals)
+    rows = event_rows(run.events)
     if rows:
         lines += ["", "Events:", ""] + [f"- t = {t:.3f} s: {text}" for t, text, _ in rows]
     return lines

@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from core.events import Event
+
 if TYPE_CHECKING:
     import rerun as rr
     import rerun.blueprint as rrb
@@ -38,7 +40,6 @@ TIMELINE = "sim_time"  # simulated time, s (stored by rerun as a duration in ns)
 WALL_TIMELINE = "wall_time"  # wall-clock time since the run started, s
 SPAWN = "spawn"  # `to` value: start a local viewer (loopback) and stream to it
 
-Event = tuple[float, str]  # (t in s, text)
 WallSeries = tuple[ArrayLike, ArrayLike]  # (wall time in s, shape (m,); values, shape (m,) or (m, k))
 
 # Parameters numbered from 0 as in the paper (v̂0, v̂1, v̂2; â0, â1, â2); all else counts joints from 1.
@@ -184,25 +185,12 @@ def arm_strips(q_rad: np.ndarray, link_lengths_m: tuple[float, float]) -> np.nda
 
 # ---- events ---------------------------------------------------------------------------------
 
-def event_rows(events: Sequence[Event], signals: Mapping[str, np.ndarray]) -> list[tuple[float, str, str]]:
-    """(t in s, text, TextLog level) sorted by time. A load change is derived from the plant's m2
-    signal unless the events already report one."""
-    rows = [(float(t), text) for t, text in events]
-    if "m2" in signals and "t" in signals and not any(text.lower().startswith("load change") for _, text in rows):
-        m2, t = signals["m2"], signals["t"]
-        for k in np.flatnonzero(np.diff(m2)) + 1:
-            rows.append((float(t[k]), f"load change: m2 {m2[k - 1]:g} kg -> {m2[k]:g} kg"))
-    rows.sort(key=lambda row: row[0])
-    return [(t, text, _level(text)) for t, text in rows]
+TEXT_LOG_LEVEL = {"info": "INFO", "warning": "WARN", "error": "ERROR"}  # an event's severity in rerun
 
 
-def _level(text: str) -> str:
-    lower = text.lower()
-    if any(word in lower for word in ("safe stop", "fault", "error", "emergency")):
-        return "ERROR"
-    if any(word in lower for word in ("deadline", "miss", "late", "lost", "clamp", "warn")):
-        return "WARN"
-    return "INFO"
+def event_rows(events: Sequence[Event]) -> list[tuple[float, str, str]]:
+    """(t in s, text, TextLog level) sorted by time."""
+    return sorted((float(e.t_s), e.text, TEXT_LOG_LEVEL[e.severity]) for e in events)
 
 
 # ---- writing --------------------------------------------------------------------------------
@@ -321,7 +309,7 @@ def _log_one(rec, rr, prefix: str, signals: Mapping[str, np.ndarray], events: Se
         _add_arm(data, styles, rr, prefix, signals, link_lengths_m, arm_color)
     styles.send(rec, rr)
     data.send(rec, rr)
-    _send_events(rec, rr, prefix, event_rows(events, signals))
+    _send_events(rec, rr, prefix, event_rows(events))
     if wall_series:
         _send_wall_series(rec, rr, prefix, wall_series)
 

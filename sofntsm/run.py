@@ -19,6 +19,7 @@ from controller.base import Controller
 from controller.registry import CONTROLLERS
 from plant_fmu.plant import PlantFmu, PlantParameterError
 from core.hardware import DirectHardware, HardwareInterface
+from core.events import Event
 from core.loop import GridReference, RunResult, run_loop
 from core.metrics import RunMetrics, compute_metrics
 from core.scenario import Scenario, ScenarioError
@@ -76,13 +77,13 @@ def run_with_hardware(scenario: Scenario, controller_name: str, hardware: Hardwa
                         getattr(hardware, "clamped_commands", 0))
 
 
-def _plant_events(trace) -> list[tuple[float, str]]:
+def _plant_events(trace) -> list[Event]:
     """Events the plant's diagnostics show: the load change."""
     if "m2" not in trace or trace.length < 2:
         return []
     m2, t = trace["m2"], trace["t"]
     changes = np.flatnonzero(np.diff(m2)) + 1
-    return [(float(t[k]), f"load change: m2 {m2[k - 1]:g} kg -> {m2[k]:g} kg") for k in changes]
+    return [Event(float(t[k]), f"load change: m2 {m2[k - 1]:g} kg -> {m2[k]:g} kg") for k in changes]
 
 
 def run_direct(scenario: Scenario, controller_name: str, plant: PlantFmu | None = None,
@@ -119,16 +120,16 @@ def run_on_virtual_bus(scenario: Scenario, controller_name: str, drive_config=No
         if mode == "realtime":
             run.wall_series = timing_series(master.times)
             run.result.events.extend(deadline_miss_events(master.times, run.result.trace["t"]))
-            run.result.events.sort(key=lambda event: event[0])
+            run.result.events.sort(key=lambda event: event.t_s)
     return run
 
 
-def deadline_miss_events(times, t_s: np.ndarray) -> list[tuple[float, str]]:
+def deadline_miss_events(times, t_s: np.ndarray) -> list[Event]:
     """Real-time periods whose torque went out after the next SYNC was due, as (t_k in s, text)."""
     n = min(len(times.sync), len(times.rpdos_out), len(t_s))
     late_s = np.asarray(times.rpdos_out[:n]) - np.asarray(times.sync[:n])
-    return [(float(t_s[k]), f"deadline miss: torque sent {late_s[k] * 1e6:.0f} us after its SYNC "
-                            f"(period {times.period_s * 1e6:.0f} us)")
+    return [Event(float(t_s[k]), f"deadline miss: torque sent {late_s[k] * 1e6:.0f} us after its SYNC "
+                                 f"(period {times.period_s * 1e6:.0f} us)", "warning")
             for k in np.flatnonzero(late_s > times.period_s)]
 
 
@@ -155,7 +156,7 @@ def run_summary(run: CompletedRun) -> dict:
         "duration_s": run.result.trace.length * run.scenario.period_s,
         "safe_stop": run.result.safe_stop,
         "clamped_commands": run.clamped_commands,
-        "events": [{"t_s": t, "text": text} for t, text in run.result.events],
+        "events": [event._asdict() for event in run.result.events],
         "wall_time_s": run.wall_time_s,
         "metrics": _finite_or_none(run.metrics.to_dict()) if run.metrics else None,
         "bus": run.bus_report,

@@ -47,7 +47,7 @@ def make_run_dir(folder: Path, controller: str, seed: int, metrics: dict | None)
     trace.write_csv(folder / "trace.csv")
     summary = {"scenario": "synthetic", "scenario_file": "synthetic.toml", "controller": controller,
                "period_s": DT, "duration_s": N * DT, "safe_stop": None, "clamped_commands": 0,
-               "events": [{"t_s": 0.2, "text": "load change: m2 1.5 kg -> 2 kg"}], "wall_time_s": 0.1,
+               "events": [{"t_s": 0.2, "text": "load change: m2 1.5 kg -> 2 kg", "severity": "info"}], "wall_time_s": 0.1,
                "metrics": metrics}
     (folder / "metrics.json").write_text(json.dumps(summary))
     return trace, metrics

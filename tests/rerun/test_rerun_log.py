@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from core.events import Event
 from sofntsm.rerun_log import log_comparison, log_run, write_comparison_rrd, write_run_rrd
 from core.trace import Trace
 from tests.rerun.rrd import blueprint_views, entity_paths, entity_rows, scalar_series, static_components
@@ -50,7 +51,8 @@ def trace():
 
 @pytest.fixture(scope="module")
 def rrd(trace, tmp_path_factory):
-    events = [(0.1234, "deadline miss: period 123 late by 0.4 ms"), (0.65, "safe stop: drive 2 fault")]
+    events = [Event(0.1234, "deadline miss: period 123 late by 0.4 ms", "warning"), Event(0.65, "safe stop: drive 2 fault", "error"),
+              Event(float(trace["t"][LOAD_STEP]), "load change: m2 1.5 kg -> 2 kg")]
     path = tmp_path_factory.mktemp("run") / "trace.rrd"
     written = log_run(trace, events, to=path, scenario="synthetic", controller="sofntsm", link_lengths_m=(1.0, 0.85))
     assert written == path
@@ -102,11 +104,9 @@ def test_events_and_the_load_change_are_text_logs_at_their_time(rrd, trace):
     assert [level[0] for level in rows["TextLog:level"]] == ["WARN", "INFO", "ERROR"]
 
 
-def test_a_load_change_reported_by_the_run_is_not_logged_twice(tmp_path, trace):
-    t_load = float(trace["t"][LOAD_STEP])
-    log_run(trace, [(t_load, "load change: m2 1.5 kg -> 2 kg")], to=tmp_path / "r.rrd")
-    rows = entity_rows(tmp_path / "r.rrd", "/events")
-    assert rows["sim_time"] == expected_ns([t_load]).tolist()
+def test_events_are_the_runs_own_none_derived_from_the_trace(tmp_path, trace):
+    log_run(trace, [], to=tmp_path / "r.rrd")  # the trace's m2 changes at LOAD_STEP: no event made of it
+    assert not entity_rows(tmp_path / "r.rrd", "/events")
 
 
 def test_the_arm_is_drawn_per_sample_from_forward_kinematics(tmp_path):
@@ -179,7 +179,8 @@ def test_a_failed_recording_leaves_no_file(tmp_path):
 
 def test_comparison_records_each_controller_beside_the_others(tmp_path):
     traces = {"sofntsm": synthetic_trace(seed=4), "mobayen": synthetic_trace(seed=5)}
-    path = log_comparison({name: (trace, []) for name, trace in traces.items()}, tmp_path / "compare.rrd",
+    load = [Event(float(traces["sofntsm"]["t"][LOAD_STEP]), "load change: m2 1.5 kg -> 2 kg")]
+    path = log_comparison({name: (trace, load) for name, trace in traces.items()}, tmp_path / "compare.rrd",
                           scenario="synthetic", link_lengths_m=(1.0, 0.85))
     for name, trace in traces.items():
         t_ns, q1 = scalar_series(path, f"/{name}/q/1")

@@ -9,6 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from core.events import Event
 from sofntsm.trace_writer import FORK_AVAILABLE, ForkedTraceWriter, TraceWriterError
 from tests.rerun.rrd import scalar_series
 from tests.rerun.test_rerun_log import expected_ns, synthetic_trace
@@ -18,7 +19,7 @@ pytestmark = pytest.mark.skipif(not FORK_AVAILABLE, reason="no os.fork on this p
 
 def finished_run(trace) -> SimpleNamespace:
     """What ForkedTraceWriter.send reads of a CompletedRun."""
-    return SimpleNamespace(result=SimpleNamespace(trace=trace, events=[(0.1, "load change: m2 1.5 kg -> 2 kg")]),
+    return SimpleNamespace(result=SimpleNamespace(trace=trace, events=[Event(0.1, "load change: m2 1.5 kg -> 2 kg")]),
                            scenario=SimpleNamespace(name="synthetic", plant_parameters={"l1": 1.0, "l2": 0.8}),
                            controller="sofntsm", wall_series=None)
 

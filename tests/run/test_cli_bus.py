@@ -63,6 +63,7 @@ def test_real_time_run_records_its_timing_on_the_wall_clock(tmp_path):
     # every period whose torque went out after the next SYNC was due is an event of the run
     events = json.loads((out / "metrics.json").read_text())["events"]
     misses = [event for event in events if event["text"].startswith("deadline miss")]
+    assert {event["severity"] for event in misses} <= {"warning"}
     late = timing["deadline_misses"] - timing["skipped_periods"]
     assert len(misses) == late
 

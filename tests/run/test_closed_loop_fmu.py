@@ -41,7 +41,7 @@ def test_sofntsm_converges_and_holds_through_the_load_change(sofntsm_run):
     # the load change really happened inside the window checked above
     m2 = sofntsm_run.result.trace["m2"]
     assert m2[t < 2.0].max() == 1.5 and m2[t >= 2.0].min() == 2.0
-    assert any("load change" in text for _, text in sofntsm_run.result.events)
+    assert any("load change" in text for _, text, _ in sofntsm_run.result.events)
 
 
 def test_sofntsm_torque_is_continuous_while_boukattaya_chatters(sofntsm_run, boukattaya_run):

@@ -60,7 +60,7 @@ def test_non_finite_torque_stops_the_run_before_the_plant_sees_it():
     assert result.safe_stop is not None and "non-finite torque" in result.safe_stop
     assert result.trace.length == 100  # every complete period is kept
     assert len(plant.torques) == 100 and all(np.all(np.isfinite(tau)) for tau in plant.torques)
-    assert any("safe stop" in text for _, text in result.events)
+    assert [(event.text.startswith("safe stop"), event.severity) for event in result.events][-1:] == [(True, "error")]
 
 
 def test_torque_over_the_limit_is_clamped_and_counted():
