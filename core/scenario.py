@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import typing
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +24,7 @@ from core.spec import InputFileError, SpecError, SpecReader, read_toml
 
 PLANT_JOINTS = 2  # the plant FMU is the paper's two-link arm
 MAX_SINUSOIDS = 4  # per joint, as the FMU offers
+MAX_INCLUDE_DEPTH = 32
 TOP_LEVEL_KEYS = ("include", "scenario", "plant", "model", "reference", "measurement", "controllers", "hardware")
 
 
@@ -67,29 +69,40 @@ def _merge(base: dict, override: dict) -> dict:
     return merged
 
 
-def _read_toml(path: Path, seen: tuple[Path, ...] = ()) -> dict:
-    data = read_toml(path, ScenarioError)
-    include = data.pop("include", None)
-    if include is None:
-        return data
-    if not isinstance(include, str):
-        raise ScenarioError(path, "include", "expected the path of a scenario file (a string)")
-    base_path = (path.parent / include).resolve()
-    if base_path in seen:
-        raise ScenarioError(path, "include", f"{include} includes itself")
-    load_scenario(base_path)  # the base must stand on its own; its errors name its own file
-    return _merge(_read_toml(base_path, seen + (path.resolve(),)), data)
+def _include_chain(path: Path) -> list[tuple[Path, dict]]:
+    """This file and the files it includes, base last, each read once: [(path, tables)]."""
+    chain = [(path, read_toml(path, ScenarioError))]
+    while (include := chain[-1][1].pop("include", None)) is not None:
+        includer = chain[-1][0]
+        if not isinstance(include, str) or not include.strip():
+            raise ScenarioError(includer, "include", "expected the path of a scenario file (a non-empty string)")
+        base = Path(os.path.realpath(includer.parent / include))  # realpath: a symlink loop does not raise
+        seen = [Path(os.path.realpath(file)) for file, _ in chain]
+        if base in seen:
+            cycle = " -> ".join(map(str, seen[seen.index(base):] + [base]))
+            raise ScenarioError(includer, "include", f"include cycle: {cycle}")
+        if len(chain) > MAX_INCLUDE_DEPTH:
+            raise ScenarioError(includer, "include", f"more than {MAX_INCLUDE_DEPTH} levels of include")
+        try:
+            chain.append((base, read_toml(base, ScenarioError)))
+        except ScenarioError as error:  # the base cannot be read: the include names it
+            raise ScenarioError(includer, "include", f"{include}: {error.problem}") from None
+    return chain
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    path = Path(path)
-    data = _read_toml(path)
-    try:
-        return _build(path, data)
-    except SpecError as error:
-        raise ScenarioError(path, error.key, error.message) from None
-    except ReferenceCsvError as error:
-        raise ScenarioError(path, "reference.csv", str(error)) from None
+    """The scenario of a file. Each base it includes must stand on its own, its errors naming its own
+    file, so the chain is built from the base up, every file read once."""
+    data: dict = {}
+    for file, tables in reversed(_include_chain(Path(path))):
+        data = _merge(data, tables)
+        try:
+            scenario = _build(file, data)
+        except SpecError as error:
+            raise ScenarioError(file, error.key, error.message) from None
+        except ReferenceCsvError as error:
+            raise ScenarioError(file, "reference.csv", str(error)) from None
+    return scenario
 
 
 def _build(path: Path, data: dict) -> Scenario:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import os
+import stat
 import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -18,15 +20,35 @@ class InputFileError(ValueError):
         super().__init__(f"{path}: {key}: {problem}" if key else f"{path}: {problem}")
 
 
+MAX_INPUT_FILE_BYTES = 16 * 2**20  # a scenario or drive file is text of a few kB; anything near this is no such file
+
+
 def read_toml(path: Path, error: type[InputFileError]) -> dict:
-    """A TOML file's tables; a missing or malformed file raises `error` naming it."""
+    """A TOML file's tables; a path that is not a readable regular file of UTF-8 TOML raises `error`
+    naming it. The kind of file is checked before it is opened: opening a FIFO would wait forever."""
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        raise error(path, "", "no such file") from None
+    except OSError as os_error:  # a symlink loop, a name too long, a component that is not a folder
+        raise error(path, "", f"cannot be read: {os_error.strerror}") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise error(path, "", "is a folder, not a file")
+    if not stat.S_ISREG(info.st_mode):
+        raise error(path, "", "is not a regular file (a FIFO, socket or device)")
+    if info.st_size > MAX_INPUT_FILE_BYTES:
+        raise error(path, "", f"is {info.st_size} bytes, more than an input file may be ({MAX_INPUT_FILE_BYTES})")
     try:
         with open(path, "rb") as file:
             return tomllib.load(file)
-    except FileNotFoundError:
-        raise error(path, "", "no such file") from None
+    except OSError as os_error:
+        raise error(path, "", f"cannot be read: {os_error.strerror}") from None
+    except UnicodeDecodeError as decode_error:
+        raise error(path, "", f"not UTF-8 text (byte {decode_error.start}): a TOML file is text") from None
     except tomllib.TOMLDecodeError as decode_error:
         raise error(path, "", f"not valid TOML: {decode_error}") from None
+    except RecursionError:
+        raise error(path, "", "not valid TOML here: tables or arrays nested too deeply") from None
 
 
 class SpecError(ValueError):
