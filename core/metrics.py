@@ -7,6 +7,7 @@ O(dt) per torque jump, which is below the precision the paper's table reports.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass, fields
 
 import numpy as np
@@ -111,10 +112,27 @@ def _common_joint_count(metrics_by_controller: dict[str, RunMetrics]) -> int:
     return n_joints.pop()
 
 
-def format_table(metrics_by_controller: dict[str, RunMetrics]) -> str:
+def marked_names(names: Iterable[str], marks: Mapping[str, str] | None) -> tuple[dict[str, str], list[str]]:
+    """({name: name as shown}, footnote lines): a controller with a note (a run that was clamped or
+    stopped, say) is shown as "name [k]" and its note becomes footnote "[k] name: note", k from 1; a
+    note for a controller with no row (a run stopped before it had indices) is a footnote of its own."""
+    marks = marks or {}
+    shown, notes = {}, []
+    for name in names:
+        if marks.get(name):
+            notes.append(f"[{len(notes) + 1}] {name}: {marks[name]}")
+            shown[name] = f"{name} [{len(notes)}]"
+        else:
+            shown[name] = name
+    notes += [f"{name} (no row): {note}" for name, note in marks.items() if note and name not in shown]
+    return shown, notes
+
+
+def format_table(metrics_by_controller: dict[str, RunMetrics], marks: Mapping[str, str] | None = None) -> str:
     """Plain-text comparison laid out like the paper's Table 4: one row per controller, columns IAE, ITAE,
-    ISV, each split per joint."""
+    ISV, each split per joint. marks: a note per controller (see marked_names), printed under the table."""
     n = _common_joint_count(metrics_by_controller)
+    shown, notes = marked_names(metrics_by_controller, marks)
 
     joint_labels = [f"Joint {j}" for j in range(1, n + 1)]
     cells = {
@@ -126,7 +144,7 @@ def format_table(metrics_by_controller: dict[str, RunMetrics]) -> str:
     longest_title = max(len(title) for _, title in _TABLE_COLUMNS)
     width = max(width, -(-(longest_title - (n - 1) * len(_COLUMN_GAP)) // n))
     group_width = n * width + (n - 1) * len(_COLUMN_GAP)
-    name_width = max(len("Controllers"), *(len(name) for name in metrics_by_controller))
+    name_width = max(len("Controllers"), *(len(name) for name in shown.values()))
 
     def line(first: str, rest: list[str]) -> str:
         return _COLUMN_GAP.join([first.ljust(name_width), *rest]).rstrip()
@@ -135,17 +153,20 @@ def format_table(metrics_by_controller: dict[str, RunMetrics]) -> str:
         line("Controllers", [title.center(group_width) for _, title in _TABLE_COLUMNS]),
         line("Joints", [label.rjust(width) for _ in _TABLE_COLUMNS for label in joint_labels]),
     ]
-    lines += [line(name, [cell.rjust(width) for cell in row]) for name, row in cells.items()]
-    return "\n".join(lines)
+    lines += [line(shown[name], [cell.rjust(width) for cell in row]) for name, row in cells.items()]
+    return "\n".join(lines + notes)
 
 
 def format_markdown_table(
-    metrics_by_controller: dict[str, RunMetrics], indices: tuple[tuple[str, str], ...] = _TABLE_COLUMNS
+    metrics_by_controller: dict[str, RunMetrics], indices: tuple[tuple[str, str], ...] = _TABLE_COLUMNS,
+    marks: Mapping[str, str] | None = None,
 ) -> str:
     """The comparison as a Markdown (GFM) table in the paper's Table 4 layout: a header row with each
     index title over its joint columns, a "Joints" row, then one row per controller. indices:
-    (JointMetrics field, title) pairs, Table 4's IAE, ITAE, ISV unless given."""
+    (JointMetrics field, title) pairs, Table 4's IAE, ITAE, ISV unless given. marks: a note per
+    controller (see marked_names), as footnotes below the table."""
     n = _common_joint_count(metrics_by_controller)
+    shown, notes = marked_names(metrics_by_controller, marks)
 
     def row(cells: list[str]) -> str:
         return "| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |"
@@ -161,5 +182,6 @@ def format_markdown_table(
         for field_name, _ in indices:
             values = [getattr(joint, field_name) for joint in metrics.joints]
             cells += ["—" if value is None else f"{value:.5g}" for value in values]
-        lines.append(row([name, *cells]))
-    return "\n".join(lines)
+        lines.append(row([shown[name], *cells]))
+    # the notes below the table, one a line (a Markdown hard break: two trailing spaces)
+    return "\n".join(lines + ([""] + [note + "  " for note in notes] if notes else []))

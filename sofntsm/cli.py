@@ -118,7 +118,9 @@ def _run(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from plant_fmu.plant import PlantFmu
     from core.metrics import format_table
-    from sofntsm.run import PAPER_CONTROLLERS, write_bus_json, write_run_dir
+    from sofntsm.paper_table import write_side_by_side
+    from sofntsm.run import PAPER_CONTROLLERS, run_summary, write_bus_json, write_run_dir
+    from sofntsm.table_marks import comparison_marks
     from sofntsm.trace_writer import trace_writer
 
     scenario = _load(args)
@@ -144,10 +146,14 @@ def _compare(args: argparse.Namespace) -> int:
 
             write_comparison_rrd(runs, to)
     stopped = {name: run.result.safe_stop for name, run in runs.items() if run.result.safe_stop}
-    table = format_table({name: run.metrics for name, run in runs.items() if run.metrics})
+    marks = comparison_marks({name: run_summary(run) for name, run in runs.items()})
+    measured = {name: run.metrics for name, run in runs.items() if run.metrics}
+    table = format_table(measured, marks)
     print(f"{scenario.name}: {', '.join(controllers)} over {args.bus}, {scenario.duration_s:g} s (Table 4 layout)")
     print(table)
     (out_dir / "table.txt").write_text(table + "\n")
+    if side_by_side := write_side_by_side(out_dir, measured, marks, scenario.duration_s, wanted=args.paper):
+        print(side_by_side)
     print(f"written: {out_dir}")
     for name, reason in stopped.items():
         print(f"sofntsm compare: {name} ended in a safe stop: {reason}", file=sys.stderr)
@@ -207,6 +213,8 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--duration", type=float, help="simulated time (s), instead of the scenario's")
     compare.add_argument("--out", type=Path, help="output folder (default: runs/SCENARIO/compare)")
     compare.add_argument("--rerun", metavar="TARGET", help=RERUN_HELP)
+    compare.add_argument("--paper", action="store_true", help="also print the paper's Table 4 beside each value, "
+                         "with the relative difference (and put it in the folder's report)")
     _transport(compare)
     compare.set_defaults(handler=_compare)
 

@@ -22,6 +22,8 @@ import numpy as np
 
 from core.events import Event
 from core.metrics import JointMetrics, RunMetrics, format_markdown_table
+from sofntsm import paper_table
+from sofntsm.table_marks import comparison_marks
 from sofntsm.rerun_log import (COMPARISON_FIGURES, GHOST_COLOR, PAPER_FIGURES, UNITS, Figure, component_labels,
                                controller_color, event_rows, figure_panels, series_colors, series_name,
                                unplaced_signals)
@@ -259,8 +261,9 @@ def metrics_tables(runs: Sequence[RunData]) -> str:
     measured = {run.controller: run.metrics for run in runs if run.metrics is not None}
     if not measured:
         return "No metrics: the run stopped before two control periods.\n"
-    return ("## Performance indices (Table 4 layout)\n\n" + format_markdown_table(measured) + "\n\n"
-            "## Further indices\n\n" + format_markdown_table(measured, FURTHER_INDICES) + "\n")
+    marks = comparison_marks({run.controller: run.summary for run in runs})
+    return ("## Performance indices (Table 4 layout)\n\n" + format_markdown_table(measured, marks=marks) + "\n\n"
+            "## Further indices\n\n" + format_markdown_table(measured, FURTHER_INDICES, marks) + "\n")
 
 
 def _run_lines(run: RunData) -> list[str]:
@@ -297,7 +300,7 @@ def write_report(run_dir: Path, out_dir: Path | None = None) -> Path:
         comparison = [(figure.title, plot_comparison_figure(figure, runs, out_dir)) for figure in COMPARISON_FIGURES]
         controllers = ", ".join(f"`{run.controller}`" for run in runs)
         lines = [f"# Comparison report: {scenario}", "", f"Controllers: {controllers}",
-                 "", metrics_tables(runs), "## Figs 12-14", "",
+                 "", metrics_tables(runs), *paper_table.report_lines(run_dir, runs), "## Figs 12-14", "",
                  *_images([(title, path) for title, path in comparison if path is not None], out_dir)]
         for run in runs:
             figures = write_run_figures(run, out_dir / run.controller)

@@ -74,7 +74,7 @@ def test_report_of_a_compare_folder(tmp_path):
     assert result.returncode == 0, result.stderr
     report = (out / "report" / "report.md").read_text()
     for name in ("sofntsm", "boukattaya", "mobayen"):
-        assert f"| {name} |" in report
+        assert f"| {name} |" in report or f"| {name} [" in report  # a clamped run is marked "name [k]"
     assert (out / "report" / "fig12_positions.png").stat().st_size > 10_000
 
 
