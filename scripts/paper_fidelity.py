@@ -145,7 +145,8 @@ def _tracking_reason(name, index, joint, results, motions) -> str:
         return text
     if name == "boukattaya":
         no_load = _value(index, joint, results["no_load"][name])
-        text = f"With the payload step {base:.4g} ({_pct(base, paper)}), without it {no_load:.4g} ({_pct(no_load, paper)}). "
+        text = (f"With the payload step {base:.4g} ({_pct(base, paper)}), "
+                f"without it {no_load:.4g} ({_pct(no_load, paper)}). ")
         matches_no_load = abs(relative_difference(no_load, paper)) < CLOSE
         if matches_no_load and abs(relative_difference(base, paper)) >= CLOSE:
             final = results["paper"][name].joints[joint - 1].final_error_rad
@@ -236,7 +237,8 @@ def document(results: dict[str, dict[str, RunMetrics]], motions: dict[str, dict]
            "is what the script writes now. No parameter is tuned to a number: each reading is a scenario file "
            f"that reads one sentence of the paper differently. Table 4 is for tf = {PAPER_TF_S:g} s; IAE in rad·s, "
            "ITAE in rad·s², ISV in N²·m²·s; difference = (project − paper) / paper.", "",
-           *_headline(results), "## The readings", "", "| key | file | changes | runs it changes | the sentence it reads |",
+           *_headline(results), "## The readings", "",
+           "| key | file | changes | runs it changes | the sentence it reads |",
            "| --- | --- | --- | --- | --- |"]
     out += [f"| `{r.key}` | `scenarios/{r.file}` | {r.changes} | {', '.join(r.controllers)} | "
             f"{_quote(r.file) if r.key != 'paper' else 'Section 4 as README.md and EQUATIONS.md read it'} |"
@@ -246,7 +248,8 @@ def document(results: dict[str, dict[str, RunMetrics]], motions: dict[str, dict]
             "## Reference motions (no controller run)", "",
             "What the paper's surfaces, gains (Tables 2, 3) and initial state give if a controller held the "
             "motion exactly from t = 0 (`scripts/paper_motions.py`), and the ISV the true arm needs to follow it.", "",
-            "| motion | IAE J1 | IAE J2 | ITAE J1 | ITAE J2 | ISV J1, step | ISV J2, step | ISV J1, no step | ISV J2, no step |",
+            "| motion | IAE J1 | IAE J2 | ITAE J1 | ITAE J2 | ISV J1, step | ISV J2, step | ISV J1, no step "
+            "| ISV J2, no step |",
             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for label, m in motions.items():
         cells = [f"{m[key][j]:.4g}" for key in ("iae", "itae", "isv_load", "isv_no_load") for j in (0, 1)]
@@ -257,8 +260,9 @@ def document(results: dict[str, dict[str, RunMetrics]], motions: dict[str, dict]
             "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for reading in READINGS:
         for name in reading.controllers:
-            cells = [f"{_value(i, j, results[reading.key][name]):.4g} ({_pct(_value(i, j, results[reading.key][name]), PAPER_TABLE4[name][i][j - 1])})"
-                     for i, _ in INDICES for j in (1, 2)]
+            values = [(_value(i, j, results[reading.key][name]), PAPER_TABLE4[name][i][j - 1])
+                      for i, _ in INDICES for j in (1, 2)]
+            cells = [f"{value:.4g} ({_pct(value, paper)})" for value, paper in values]
             out.append(f"| `{reading.key}` | {name} | " + " | ".join(cells) + " |")
     out += ["", "## Cell by cell", ""]
     for name in PAPER_CONTROLLERS:
@@ -277,7 +281,8 @@ def main(argv: list[str] | None = None) -> int:
     text = generate()
     if args.check:
         if DOC.read_text() != text:
-            print(f"{DOC.relative_to(ROOT)} is not what scripts/paper_fidelity.py writes now: rerun it", file=sys.stderr)
+            print(f"{DOC.relative_to(ROOT)} is not what scripts/paper_fidelity.py writes now: rerun it",
+                  file=sys.stderr)
             return 1
         return 0
     DOC.write_text(text)

@@ -153,7 +153,7 @@ def _compare(args: argparse.Namespace) -> int:
     print(table)
     (out_dir / "table.txt").write_text(table + "\n")
     if side_by_side := write_side_by_side(out_dir, measured, marks, scenario.duration_s, wanted=args.paper):
-        print(side_by_side)
+        print(f"\n{side_by_side}")
     print(f"written: {out_dir}")
     for name, reason in stopped.items():
         print(f"sofntsm compare: {name} ended in a safe stop: {reason}", file=sys.stderr)

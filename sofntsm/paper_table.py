@@ -56,9 +56,10 @@ def _rows(metrics_by_controller: Mapping[str, RunMetrics]) -> list[tuple[str, st
 
 
 def _n_joints(metrics_by_controller: Mapping[str, RunMetrics]) -> int:
-    if not metrics_by_controller:
-        raise ValueError("no controllers to tabulate")
-    return max(metrics.n_joints for metrics in metrics_by_controller.values())
+    n_joints = {metrics.n_joints for metrics in metrics_by_controller.values()}
+    if len(n_joints) != 1:
+        raise ValueError(f"need controllers with one common number of joints, got {sorted(n_joints)}")
+    return n_joints.pop()
 
 
 def format_side_by_side(metrics_by_controller: Mapping[str, RunMetrics], marks: Mapping[str, str] | None = None,
@@ -72,8 +73,9 @@ def format_side_by_side(metrics_by_controller: Mapping[str, RunMetrics], marks: 
     body = [[shown[name], title, *(text for cell in cells for text in cell)]
             for name, title, cells in _rows(metrics_by_controller)]
     widths = [max(len(row[k]) for row in [header, *body]) for k in range(len(header))]
-    lines = [_GAP.join(text.ljust(w) if k < 2 else text.rjust(w) for k, (text, w) in enumerate(zip(row, widths))).rstrip()
-             for row in [header, *body]]
+    # controller and index left-aligned, the numbers right-aligned
+    lines = [_GAP.join(text.ljust(w) if k < 2 else text.rjust(w) for k, (text, w) in enumerate(zip(row, widths)))
+             .rstrip() for row in [header, *body]]
     return "\n".join([_title(duration_s), *lines, *notes])
 
 
