@@ -110,6 +110,11 @@ def _closest(results, name: str, index: str, joint: int) -> tuple[str, float]:
     return min(_candidates(results, name, index, joint), key=lambda kv: abs(relative_difference(kv[1], paper)))
 
 
+def _cell(text: str) -> str:
+    """Text for a Markdown table cell: a "|" (|e(t)|, say) would end the cell."""
+    return text.replace("|", "\\|")
+
+
 def _quote(file: str) -> str:
     """The scenario file's top comment, which quotes the sentence it reads."""
     lines = []
@@ -140,8 +145,9 @@ def _tracking_reason(name, index, joint, results, motions) -> str:
                     else f"all our readings stay above it (the lowest by {-100 * below:.1f} %)")
             return text + (f"No reading reaches it: the paper's value lies {_pct(paper, ideal)[1:]} below the σ ≡ 0 "
                            f"motion, towards the s ≡ 0 motion ({linear:.4g}), which the stated q̇(0) excludes "
-                           f"(s(0) ≠ 0), and {ours}. The paper's joint {joint} converged faster than its own surface "
-                           "lets it from the stated initial state; no reading of the text we found does that.")
+                           f"(s(0) ≠ 0), and {ours}. The paper's joint {joint} converged faster than its own "
+                           "σ ≡ 0 motion from the stated initial state, by far more than a reaching phase of ours "
+                           "does; no reading of the text we found explains that.")
         return text
     if name == "boukattaya":
         no_load = _value(index, joint, results["no_load"][name])
@@ -204,7 +210,7 @@ def _cell_table(name, results, motions) -> list[str]:
             reason = (_isv_reason(name, joint, results, motions) if index == "isv"
                       else _tracking_reason(name, index, joint, results, motions))
             lines.append(f"| {title} | {joint} | {paper:g} | {base:.4g} ({_pct(base, paper)}) | `{key}` | "
-                         f"{value:.4g} | {_pct(value, paper)} | {reason} |")
+                         f"{value:.4g} | {_pct(value, paper)} | {_cell(reason)} |")
     return lines
 
 
@@ -241,7 +247,7 @@ def document(results: dict[str, dict[str, RunMetrics]], motions: dict[str, dict]
            "| key | file | changes | runs it changes | the sentence it reads |",
            "| --- | --- | --- | --- | --- |"]
     out += [f"| `{r.key}` | `scenarios/{r.file}` | {r.changes} | {', '.join(r.controllers)} | "
-            f"{_quote(r.file) if r.key != 'paper' else 'Section 4 as README.md and EQUATIONS.md read it'} |"
+            f"{_cell(_quote(r.file)) if r.key != 'paper' else 'Section 4 as README.md and EQUATIONS.md read it'} |"
             for r in READINGS]
     out += ["", f"Readings of another tf ({', '.join(f'`{k}`' for k in OTHER_TF)}) are listed below but never taken as "
             "a cell's closest: Table 4 is for tf = 5 s, and a longer run only adds the tail of every index.", "",
