@@ -97,3 +97,19 @@ def test_the_isv_of_exact_tracking_is_the_torque_that_moves_the_fmu_along_the_re
         for k, t_k in enumerate(t):
             state = plant.step(t_k, dt, 0.5 * (torques[k] + torques[k + 1]))
     assert np.max(np.abs(state.q - q_ref)) > 1e-2
+
+
+def test_every_table_of_the_document_keeps_its_columns():
+    """A "|" left unescaped in a quoted formula or a reason would split a cell."""
+    import re
+
+    widths, tables = [], []
+    for line in (ROOT / "docs" / "paper_fidelity.md").read_text().splitlines() + [""]:
+        if line.startswith("|"):
+            widths.append(len(re.findall(r"(?<!\\)\|", line)))
+        elif widths:
+            tables.append(widths)
+            widths = []
+    assert len(tables) >= 6
+    for table in tables:
+        assert len(set(table)) == 1, table
