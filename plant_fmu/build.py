@@ -3,7 +3,6 @@ build support, and rebuild it only when what goes into it has changed."""
 
 from __future__ import annotations
 
-import hashlib
 import os
 import shutil
 import subprocess
@@ -109,10 +108,3 @@ def build_fmu(fmi_version: int = 3, output: Path | None = None, force: bool = Fa
         os.replace(partial, output)
     return output
 
-
-def source_digest(fmi_version: int = 3) -> str:
-    """A short digest of the FMU's sources (for logs and reports)."""
-    digest = hashlib.sha256()
-    for name, content in sorted(fmu_contents(fmi_version).items()):
-        digest.update(name.encode() + content)
-    return digest.hexdigest()[:12]
