@@ -17,6 +17,9 @@ from . import model_description as md
 from .variables import SOURCE_DIR
 
 MODEL_SOURCES = ["core.c", "two_link_arm.c"]
+# linked into the binary (and named in FMI 3's buildDescription.xml): the C math library, for sin,
+# sincos and fmax; Windows' C runtime has them built in
+LINK_LIBRARIES = ["m"]
 MODEL_HEADERS = ["model.h", "variables.def"]
 FMI_HEADERS = {
     3: ["fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"],
@@ -52,7 +55,7 @@ def fmu_contents(fmi_version: int = 3) -> dict[str, bytes]:
     compiled = MODEL_SOURCES + [glue]
     if fmi_version == 3:
         files["modelDescription.xml"] = md.fmi3_model_description(token).encode()
-        files["sources/buildDescription.xml"] = md.fmi3_build_description(compiled).encode()
+        files["sources/buildDescription.xml"] = md.fmi3_build_description(compiled, LINK_LIBRARIES).encode()
     else:
         files["modelDescription.xml"] = md.fmi2_model_description(token, compiled).encode()
     return files
@@ -93,7 +96,10 @@ def build_fmu(fmi_version: int = 3, output: Path | None = None, force: bool = Fa
             (unzipdir / name).parent.mkdir(parents=True, exist_ok=True)
             (unzipdir / name).write_bytes(content)
         build_dir.mkdir()
-        create_cmake_settings(unzipdir, build_dir, all_warnings=True)
+        # FMPy's CMakeLists links no libraries; CMake appends these to every link line of the target
+        libraries = "" if fmpy.system == "windows" else " ".join(f"-l{name}" for name in LINK_LIBRARIES)
+        create_cmake_settings(unzipdir, build_dir, all_warnings=True,
+                              cmake_options={"CMAKE_C_STANDARD_LIBRARIES:STRING": libraries})
         for command in (["cmake", "-S", str(_FMPY_C_CODE), "-B", str(build_dir)],
                         ["cmake", "--build", str(build_dir), "--target", "install", "--config", "Release"]):
             result = subprocess.run(command, capture_output=True, text=True)

@@ -26,9 +26,23 @@ def _attrs(**values: object) -> str:
     return " ".join(f"{key}={quoteattr(str(value))}" for key, value in values.items() if value is not None)
 
 
+# Each unit of variables.def as a product of SI base units (exponents; factor 1, offset 0), so that
+# importers can check and convert units rather than compare their names.
+BASE_UNITS = {
+    "s": dict(s=1), "kg": dict(kg=1), "m": dict(m=1), "kg.m2": dict(kg=1, m=2), "m/s2": dict(m=1, s=-2),
+    "rad": dict(rad=1), "rad/s": dict(rad=1, s=-1), "rad/s2": dict(rad=1, s=-2), "N.m": dict(kg=1, m=2, s=-2),
+}
+
+
 def _units(variables: tuple[Variable, ...]) -> str:
-    names = sorted({v.unit for v in variables if v.unit})
-    return "\n".join(f"    <Unit {_attrs(name=n)}/>" for n in names)
+    rows = []
+    for name in sorted({v.unit for v in variables if v.unit}):
+        if name not in BASE_UNITS:
+            user = next(v.name for v in variables if v.unit == name)
+            raise ValueError(f"variables.def: unit {name!r} of {user} has no SI base unit in "
+                             "model_description.BASE_UNITS")
+        rows.append(f"    <Unit {_attrs(name=name)}>\n      <BaseUnit {_attrs(**BASE_UNITS[name])}/>\n    </Unit>")
+    return "\n".join(rows)
 
 
 def _log_categories() -> str:
@@ -98,20 +112,24 @@ def fmi3_model_description(token: str) -> str:
 """
 
 
-def fmi3_build_description(source_files: list[str]) -> str:
+def fmi3_build_description(source_files: list[str], libraries: list[str]) -> str:
     files = "\n".join(f'      <SourceFile name="{name}"/>' for name in source_files)
+    # external: the libraries come with the platform, not in the FMU's sources
+    links = "".join(f'\n    <Library name="{name}" external="true"/>' for name in libraries)
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiBuildDescription fmiVersion="3.0">
   <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}">
     <SourceFileSet language="C11">
 {files}
-    </SourceFileSet>
+    </SourceFileSet>{links}
   </BuildConfiguration>
 </fmiBuildDescription>
 """
 
 
 def fmi2_model_description(token: str, source_files: list[str]) -> str:
+    """canNotUseMemoryManagementFunctions: the FMU allocates with malloc, never with the importer's
+    allocateMemory callback."""
     variables = read_variables()
     rows = []
     for v in variables:
@@ -133,7 +151,8 @@ def fmi2_model_description(token: str, source_files: list[str]) -> str:
                              generationTool=GENERATION_TOOL, guid=token, variableNamingConvention="flat",
                              numberOfEventIndicators=0)}>
   <CoSimulation {_attrs(modelIdentifier=MODEL_IDENTIFIER, canHandleVariableCommunicationStepSize="true",
-                        canGetAndSetFMUstate="true", canSerializeFMUstate="true")}>
+                        canGetAndSetFMUstate="true", canSerializeFMUstate="true",
+                        canNotUseMemoryManagementFunctions="true")}>
     <SourceFiles>
 {files}
     </SourceFiles>
