@@ -60,6 +60,7 @@ void core_free(ModelInstance *comp) {
 void core_reset(ModelInstance *comp) {
     for (int vr = 0; vr < N_VARIABLES; vr++) comp->data.value[vr] = variable_info[vr].start;
     comp->data.load_active = false;
+    comp->data.outputs_stale = false;
     comp->data.mode = MODE_INSTANTIATED;
     model_initialize(comp);
 }
@@ -90,6 +91,7 @@ Status core_exit_initialization(ModelInstance *comp) {
     if (model_next_event(comp, -INFINITY) <= V(time) + same_instant_tolerance(V(time)))
         model_handle_event(comp, V(time));
     model_update_outputs(comp, V(time));
+    comp->data.outputs_stale = false;
     comp->data.mode = MODE_STEP;
     return STATUS_OK;
 }
@@ -108,7 +110,11 @@ Status core_get(ModelInstance *comp, VariableType type, const unsigned int vr[],
         /* outputs during initialization follow the parameters set so far */
         model_initialize(comp);
         model_update_outputs(comp, V(time));
+    } else if (comp->data.outputs_stale) {
+        /* outputs with direct feedthrough (the accelerations) follow inputs set since the last step */
+        model_update_outputs(comp, V(time));
     }
+    comp->data.outputs_stale = false;
     for (size_t i = 0; i < n; i++) {
         if (!vr_valid(comp, vr[i], type)) return STATUS_ERROR;
         out[i] = comp->data.value[vr[i]];
@@ -150,7 +156,10 @@ Status core_set(ModelInstance *comp, VariableType type, const unsigned int vr[],
             return STATUS_ERROR;
         }
     }
-    for (size_t i = 0; i < n; i++) comp->data.value[vr[i]] = in[i];
+    for (size_t i = 0; i < n; i++) {
+        comp->data.value[vr[i]] = in[i];
+        if (variable_info[vr[i]].causality == CAUSALITY_input) comp->data.outputs_stale = true;
+    }
     return STATUS_OK;
 }
 
@@ -192,6 +201,15 @@ Status core_do_step(ModelInstance *comp, double current_time, double step_size) 
                  "doStep from t = %.17g s, but the FMU is at t = %.17g s", current_time, V(time));
         return STATUS_ERROR;
     }
+    /* equal sub-steps fill each segment: events add at most one sub-step per segment to this count */
+    const double n_substeps = ceil(step_size / V(max_step));
+    if (!(n_substeps <= MAX_SUBSTEPS_PER_STEP)) {
+        core_log(comp, STATUS_ERROR, "logStatusError",
+                 "a communication step of %g s with max_step = %g s needs %.3g RK4 sub-steps, more than the "
+                 "%.0f allowed per step: raise max_step or shorten the step", step_size, V(max_step), n_substeps,
+                 MAX_SUBSTEPS_PER_STEP);
+        return STATUS_ERROR;
+    }
     const double t_end = current_time + step_size;
     double x[N_STATES];
     memcpy(x, comp->data.x, sizeof x);
@@ -219,6 +237,7 @@ Status core_do_step(ModelInstance *comp, double current_time, double step_size) 
     memcpy(comp->data.x, x, sizeof x);
     V(time) = t_end;
     model_update_outputs(comp, t_end);
+    comp->data.outputs_stale = false;
     return STATUS_OK;
 }
 

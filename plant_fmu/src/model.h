@@ -11,6 +11,9 @@
 #define MODEL_IDENTIFIER_STRING "TwoLinkArm"
 #define N_STATES 4     /* q1, q2, qdot1, qdot2 */
 #define N_TIME_TERMS 2 /* terms of the right-hand side that depend on time alone: tau_d1, tau_d2 */
+/* A communication step that would need more RK4 sub-steps than this (step size / max_step) is refused
+ * with an error: it bounds the time one doStep can take (about 0.5 s on the development machine). */
+#define MAX_SUBSTEPS_PER_STEP 1000000.0
 
 typedef enum {
 #define FLOAT64(name, causality, start, unit, description) VR_##name,
@@ -43,6 +46,7 @@ typedef struct {
     double value[N_VARIABLES]; /* by value reference; booleans as 0/1 */
     double x[N_STATES];        /* continuous state */
     bool load_active;          /* discrete state: the load change has happened */
+    bool outputs_stale;        /* an input was set since the outputs were computed */
     Mode mode;
 } ModelData;
 
