@@ -5,9 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -23,6 +20,7 @@ from core.events import Event
 from core.loop import GridReference, RunResult, run_loop
 from core.metrics import RunMetrics, compute_metrics
 from core.scenario import Scenario, ScenarioError
+from sofntsm.outputs import staged_folder
 
 PAPER_CONTROLLERS = ("sofntsm", "boukattaya", "mobayen")  # the paper's Section 4 comparison
 
@@ -108,20 +106,27 @@ def _finite_or_none(value):
     return value if not isinstance(value, float) or math.isfinite(value) else None
 
 
-def run_on_virtual_bus(scenario: Scenario, controller_name: str, drive_config=None, mode: str = "lockstep",
-                       can_log: Path | None = None, on_step: Callable[[int], None] | None = None) -> CompletedRun:
-    """The scenario over python-can's in-process virtual bus: the CiA 402 master drives the virtual
-    drives around the plant FMU (the `virtual` transport)."""
-    from bridge.inprocess import virtual_bus_hardware
+def run_on_bus(scenario: Scenario, controller_name: str, drive_config=None, mode: str = "lockstep",
+               can_log: Path | None = None, spec=None, on_step: Callable[[int], None] | None = None) -> CompletedRun:
+    """The scenario with the CiA 402 master and the virtual drives around the plant FMU in this
+    process, over `spec` (a bridge BusSpec both can share from one process), by default a python-can
+    `virtual` channel of their own (the `virtual` transport)."""
+    from bridge.inprocess import InProcessBus
 
-    with virtual_bus_hardware(scenario, drive_config, mode, can_log) as master:
-        run = run_with_hardware(scenario, controller_name, master, on_step)
-        run.bus_report = master.report()
-        if mode == "realtime":
-            run.wall_series = timing_series(master.times)
-            run.result.events.extend(deadline_miss_events(master.times, run.result.trace["t"]))
-            run.result.events.sort(key=lambda event: event.t_s)
+    with InProcessBus(scenario, drive_config, mode, can_log, spec=spec) as setup:
+        run = run_with_hardware(scenario, controller_name, setup.master, on_step)
+        add_bus_results(run, setup.master, mode)
     return run
+
+
+def add_bus_results(run: CompletedRun, master, mode: str) -> None:
+    """What a bus run adds to its run: the master's report and, in real time, the timing series and
+    a deadline-miss event per late period."""
+    run.bus_report = master.report()
+    if mode == "realtime":
+        run.wall_series = timing_series(master.times)
+        run.result.events.extend(deadline_miss_events(master.times, run.result.trace["t"]))
+        run.result.events.sort(key=lambda event: event.t_s)
 
 
 def deadline_miss_events(times, t_s: np.ndarray) -> list[Event]:
@@ -170,27 +175,19 @@ def write_bus_json(run: CompletedRun, folder: Path) -> None:
 
 
 def write_run_dir(run: CompletedRun, out_dir: Path,
-                  extra_writers: tuple[Callable[[CompletedRun, Path], Callable[[], object] | None], ...] = ()) -> Path:
+                  extra_writers: tuple[Callable[[CompletedRun, Path], Callable[[], object] | None], ...] = (),
+                  force: bool = False) -> Path:
     """metrics.json, trace.csv (and whatever extra_writers add, e.g. trace.rrd) into out_dir, built in
     a temporary folder beside it and moved into place, so a failure never leaves a half-written run
-    folder. Each extra writer is called with (run, folder) before the CSV is written; what it returns,
-    if anything, is called after: a writer may go on in the background (rerun's encoder threads, a
-    child process) while the CSV is formatted."""
-    out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}-", dir=out_dir.parent))
-    try:
-        staging.chmod(0o755)  # mkdtemp's private 0700 is for the staging only, not the run folder
+    folder. An existing out_dir is replaced only if sofntsm wrote it or it is empty, unless force
+    (sofntsm.outputs.check_out_dir; OutputError otherwise). Each extra writer is called with (run,
+    folder) before the CSV is written; what it returns, if anything, is called after: a writer may go
+    on in the background (rerun's encoder threads, a child process) while the CSV is formatted."""
+    with staged_folder(out_dir, "sofntsm run", force) as staging:
         (staging / "metrics.json").write_text(json.dumps(run_summary(run), indent=2, allow_nan=False) + "\n")
         finishers = [writer(run, staging) for writer in extra_writers]
         run.result.trace.write_csv(staging / "trace.csv")
         for finish in finishers:
             if finish is not None:
                 finish()
-        if out_dir.exists():
-            shutil.rmtree(out_dir)
-        os.replace(staging, out_dir)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
-    return out_dir
+    return Path(out_dir)

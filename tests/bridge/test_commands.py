@@ -13,14 +13,12 @@ import uuid
 import numpy as np
 import pytest
 
-from sofntsm.bus_commands import EXIT_BAD_INPUT, EXIT_OK, EXIT_SAFE_STOP, register
+from sofntsm.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_SAFE_STOP, build_parser, dispatch
 from tests.bridge.conftest import SCENARIOS, run_direct
 
 
 def parse(*argv: str) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="sofntsm")
-    register(parser.add_subparsers(dest="command", required=True))
-    return parser.parse_args(argv)
+    return build_parser().parse_args(argv)
 
 
 class DriveThread:
@@ -34,7 +32,7 @@ class DriveThread:
         self.thread.start()
 
     def _run(self):
-        self.code = self.args.handler(self.args, stop=self.stop_event)
+        self.code = dispatch(self.args, stop=self.stop_event)
 
     def stop(self, timeout=10.0):
         self.stop_event.set()
@@ -58,7 +56,7 @@ def test_drive_and_control_run_the_scenario_as_the_direct_loop(bus, tmp_path, ca
     try:
         args = parse("control", "--bus", bus, "--duration", "0.3", "--out", str(tmp_path / "run"),
                      "--can-log", str(tmp_path / "can.log"), scenario_file)
-        code = args.handler(args)
+        code = dispatch(args)
     finally:
         drive.thread.join(10.0)  # --once: the drive command ends with the master's session
     out = capsys.readouterr().out
@@ -86,7 +84,7 @@ def test_drive_gone_mid_run_ends_in_the_safe_stop_with_the_trace_kept(bus, tmp_p
     try:
         started = time.monotonic()
         args = parse("control", "--bus", bus, "--out", str(tmp_path / "run"), scenario_file)
-        code = args.handler(args)
+        code = dispatch(args)
         elapsed = time.monotonic() - started
     finally:
         killer.cancel()
@@ -108,7 +106,7 @@ def test_bad_drive_configuration_exits_2_naming_file_key_problem(bus, tmp_path, 
         'eds = "../eds/', f'eds = "{DEFAULT_DRIVE_CONFIG.parent.parent}/eds/'))
     for command in ("control", "drive"):
         args = parse(command, "--bus", bus, "--drives", str(bad), str(SCENARIOS / "paper.toml"))
-        assert args.handler(args) == EXIT_BAD_INPUT
+        assert dispatch(args) == EXIT_BAD_INPUT
         assert f"sofntsm {command}: {bad}: joints[1].direction: must be 1 or -1, got 0" in capsys.readouterr().err
 
 
@@ -119,13 +117,13 @@ def test_a_bus_load_the_bitrate_cannot_carry_exits_2(bus, tmp_path, capsys):
     slow.write_text(DEFAULT_DRIVE_CONFIG.read_text().replace("bitrate = 1_000_000", "bitrate = 250_000").replace(
         'eds = "../eds/', f'eds = "{DEFAULT_DRIVE_CONFIG.parent.parent}/eds/'))
     args = parse("control", "--bus", bus, "--drives", str(slow), str(SCENARIOS / "paper.toml"))
-    assert args.handler(args) == EXIT_BAD_INPUT
+    assert dispatch(args) == EXIT_BAD_INPUT
     assert "282 % of 250 kbit/s, over the 100 % allowed" in capsys.readouterr().err
 
 
 def test_no_drives_exits_1(bus, capsys):
     args = parse("control", "--bus", bus, "--startup-timeout", "0.3", str(SCENARIOS / "paper.toml"))
-    assert args.handler(args) == 1
+    assert dispatch(args) == 1
     assert "does not answer SDO" in capsys.readouterr().err
 
 
@@ -151,7 +149,7 @@ def test_safe_stop_before_the_first_period_exits_3_in_the_safe_state(bus, tmp_pa
         try:
             args = parse("control", "--bus", bus, "--drives", str(fast), "--out", str(tmp_path / "run"),
                          str(SCENARIOS / "paper.toml"))
-            code = args.handler(args)
+            code = dispatch(args)
             time.sleep(0.1)  # the drives' thread takes the safe-stop RPDOs
             states = drives.states()
         finally:

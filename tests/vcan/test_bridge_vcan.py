@@ -1,5 +1,5 @@
 """The CAN bridge between two OS processes over SocketCAN vcan0: `drive` (the plant side) and
-`control` (the controller side), as `python -m sofntsm.bus_commands` (the `sofntsm drive/control` commands).
+`control` (the controller side), as `python -m sofntsm.cli drive|control` (the `sofntsm drive/control` commands).
 
 - lockstep: the paper scenario (shortened: Python under QEMU TCG is slow) gives the direct loop's
   trace, and the CAN log captured during the run decodes with the project's DBC to the values sent;
@@ -41,7 +41,7 @@ class Process:
     """A child process; killed (own child, by PID) if it outlives its test."""
 
     def __init__(self, *argv: str):
-        self.proc = subprocess.Popen([sys.executable, "-m", "sofntsm.bus_commands", *argv], cwd=ROOT,
+        self.proc = subprocess.Popen([sys.executable, "-m", "sofntsm.cli", *argv], cwd=ROOT,
                                      stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True)
         self.lines: queue.Queue[str | None] = queue.Queue()

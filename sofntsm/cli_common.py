@@ -1,0 +1,142 @@
+"""What every `sofntsm` command shares: exit codes, the one failure line, reading the scenario,
+the `--bus` argument, the output checks made before a run computes, and the run's printed summary."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT, EXIT_SAFE_STOP = 0, 1, 2, 3
+EXIT_INTERRUPTED = 130  # Ctrl-C or SIGTERM: 128 + SIGINT, as shells report an interrupted command
+
+DIRECT, VIRTUAL = "direct", "virtual"  # --bus values that are no python-can INTERFACE:CHANNEL
+METRIC_LABELS = (("iae", "IAE (rad s)"), ("itae", "ITAE (rad s^2)"), ("isv", "ISV (N^2 m^2 s)"),
+                 ("peak_torque_nm", "peak |tau| (N m)"), ("final_error_rad", "final |e| (rad)"),
+                 ("chattering_nm_per_s", "chattering (N m/s)"))
+
+
+class CommandError(ValueError):
+    """Command-line arguments that do not go together (exit 2), as one line."""
+
+
+def fail(command: str, message: str, code: int) -> int:
+    print(f"sofntsm {command}: {message}", file=sys.stderr)
+    return code
+
+
+def bad_input_errors() -> tuple[type[Exception], ...]:
+    """Every error that means bad input (exit 2). The bridge's modules named here import no python-can."""
+    from bridge.bus import BusConfigError
+    from bridge.busload import BusLoadError
+    from bridge.drive_config import DriveConfigError
+    from bridge.timing import PeriodError
+    from core.scenario import ScenarioError
+    from sofntsm.outputs import OutputError
+
+    return ScenarioError, CommandError, OutputError, DriveConfigError, BusConfigError, BusLoadError, PeriodError
+
+
+def load_run_scenario(args: argparse.Namespace):
+    """The scenario file of the command, with --duration (where the command has it) applied."""
+    from core.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    if getattr(args, "duration", None) is not None:
+        scenario = scenario.with_duration(args.duration)
+    return scenario
+
+
+def bus_argument(text: str):
+    """--bus: "direct", "virtual" (kept as text: neither needs python-can to be named) or a bridge
+    BusSpec from INTERFACE:CHANNEL."""
+    text = text.strip()
+    if text in (DIRECT, VIRTUAL):
+        return text
+    from bridge.bus import BusConfigError, BusSpec
+
+    try:
+        return BusSpec.parse(text)
+    except BusConfigError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def shared_bus_spec(bus):
+    """The python-can bus of `drive` and `control`, which talk to another process: `virtual` is
+    python-can's in-process channel "sofntsm"; `direct` has no bus to talk over."""
+    from bridge.bus import BusSpec
+
+    if bus == DIRECT:
+        raise CommandError("--bus direct: this command talks to the other side over CAN; give INTERFACE:CHANNEL "
+                           "(e.g. socketcan:vcan0)")
+    return BusSpec.parse(bus) if bus == VIRTUAL else bus
+
+
+def check_outputs(args: argparse.Namespace, out_dir: Path) -> None:
+    """Everything the command will write and every option it would ignore, before anything runs."""
+    from sofntsm.outputs import check_can_log, check_out_dir
+
+    if getattr(args, "bus", None) == DIRECT:
+        ignored = [option for option, value in (("--can-log", args.can_log), ("--drives", args.drives)) if value]
+        if ignored:
+            raise CommandError(f"{' and '.join(ignored)}: only for a bus run, not with --bus direct")
+    check_out_dir(out_dir, args.force)
+    if getattr(args, "can_log", None) is not None:
+        check_can_log(args.can_log)
+
+
+def progress(total: int, label: str):
+    """A progress bar on an interactive terminal; nothing otherwise (CI logs stay clean)."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=label, unit="step", unit_scale=True, disable=None, leave=False,
+               mininterval=0.25)
+    update_every = max(1, total // 200)
+
+    def on_step(k: int) -> None:
+        if (k + 1) % update_every == 0:
+            bar.update(update_every)
+
+    return bar, on_step
+
+
+def tracing(args: argparse.Namespace) -> bool:
+    """Whether to record a Rerun trace: unless --rerun none, and only with rerun-sdk installed."""
+    import importlib.util
+
+    if args.rerun == "none":
+        return False
+    if importlib.util.find_spec("rerun") is None:
+        print("sofntsm: Rerun traces need rerun-sdk: pip install 'sofntsm-hil[rerun]'; writing none", file=sys.stderr)
+        return False
+    return True
+
+
+def format_run_metrics(metrics: dict) -> str:
+    n_joints = len(next(iter(metrics.values())))
+    lines = [f"{'':20s}" + "".join(f"{'joint ' + str(j):>14s}" for j in range(1, n_joints + 1))]
+    for key, label in METRIC_LABELS:
+        if key in metrics:
+            lines.append(f"{label:20s}" + "".join(f"{metrics[key][f'joint{j}']:14.6g}" for j in range(1, n_joints + 1)))
+    return "\n".join(lines)
+
+
+def report_run(command: str, run, bus_label: str, out_dir: Path) -> int:
+    """A finished run on stdout (summary, metrics, events, bus report, where it went); its exit code."""
+    from sofntsm.run import run_summary
+
+    summary = run_summary(run)
+    print(f"{run.scenario.name}: {run.controller} over {bus_label}, {summary['duration_s']:g} s simulated in "
+          f"{run.wall_time_s:.2f} s ({run.real_time_factor:.1f}x real time)")
+    if summary["metrics"]:
+        print(format_run_metrics(summary["metrics"]))
+    for event in run.result.events:
+        print(f"  t = {event.t_s:.3f} s: {event.text}")
+    if run.bus_report:
+        from bridge.master import format_report
+
+        print(format_report(run.bus_report))
+    print(f"written: {out_dir}")
+    if run.result.safe_stop:
+        return fail(command, f"safe stop: {run.result.safe_stop}", EXIT_SAFE_STOP)
+    return EXIT_OK

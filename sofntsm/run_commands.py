@@ -1,0 +1,83 @@
+"""`sofntsm run` and `sofntsm compare`: a scenario in this process, over one of the transports of
+`--bus`: direct (the plant FMU called in-process), virtual (the CiA 402 master and the virtual drives
+over python-can's in-process bus) or INTERFACE:CHANNEL (the same two over that bus)."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+from pathlib import Path
+
+from sofntsm.cli_common import (DIRECT, EXIT_OK, EXIT_SAFE_STOP, VIRTUAL, check_outputs, load_run_scenario,
+                                progress, report_run, tracing)
+
+
+def _execute(args: argparse.Namespace, scenario, controller: str, on_step, plant=None):
+    from sofntsm.run import run_direct, run_on_bus
+
+    if args.bus == DIRECT:
+        return run_direct(scenario, controller, plant=plant, on_step=on_step)
+    spec = None if args.bus == VIRTUAL else args.bus  # None: a `virtual` channel of the run's own
+    return run_on_bus(scenario, controller, args.drives, args.mode, args.can_log, spec=spec, on_step=on_step)
+
+
+def run_command(args: argparse.Namespace) -> int:
+    from sofntsm.run import write_bus_json, write_run_dir
+    from sofntsm.trace_writer import trace_extra_writer, trace_writer
+
+    scenario = load_run_scenario(args)
+    controller = args.controller or scenario.controller
+    out_dir = args.out or Path("runs") / scenario.name / controller
+    check_outputs(args, out_dir)
+    traced = tracing(args)
+    with trace_writer(traced, args.rerun, args.mode) as background:
+        bar, on_step = progress(scenario.n_steps, f"{scenario.name}/{controller}")
+        with bar:
+            run = _execute(args, scenario, controller, on_step)
+        writers = (write_bus_json, trace_extra_writer(args.rerun, background)) if traced else (write_bus_json,)
+        write_run_dir(run, out_dir, extra_writers=writers, force=args.force)
+    return report_run("run", run, str(args.bus), out_dir)
+
+
+def compare_command(args: argparse.Namespace) -> int:
+    from core.metrics import format_table
+    from plant_fmu.plant import PlantFmu
+    from sofntsm.cli_common import fail
+    from sofntsm.outputs import staged_folder
+    from sofntsm.run import PAPER_CONTROLLERS, write_bus_json, write_run_dir
+    from sofntsm.trace_writer import trace_writer
+
+    scenario = load_run_scenario(args)
+    controllers = args.controllers or list(PAPER_CONTROLLERS)
+    out_dir = args.out or Path("runs") / scenario.name / "compare"
+    check_outputs(args, out_dir)
+    runs = {}
+    traced = tracing(args)
+    with trace_writer(traced, args.rerun, args.mode) as background:
+        # the direct loop reuses one plant instance for all controllers; bus runs bring their own
+        with PlantFmu() if args.bus == DIRECT else contextlib.nullcontext() as plant:
+            for name in controllers:
+                bar, on_step = progress(scenario.n_steps, f"{scenario.name}/{name}")
+                with bar:
+                    runs[name] = _execute(args, scenario, name, on_step, plant=plant)
+        table = format_table({name: run.metrics for name, run in runs.items() if run.metrics})
+        # the whole comparison folder is staged and replaced at once, as a run folder is
+        with staged_folder(out_dir, "sofntsm compare", args.force) as staging:
+            to = args.rerun or staging / "compare.rrd"
+            wait = background.send_comparison(runs, Path(to)) if background is not None else None
+            for name, run in runs.items():
+                write_run_dir(run, staging / name, extra_writers=(write_bus_json,))
+            (staging / "table.txt").write_text(table + "\n")
+            if wait is not None:
+                wait()
+            elif traced:
+                from sofntsm.rerun_log import write_comparison_rrd
+
+                write_comparison_rrd(runs, to)
+    print(f"{scenario.name}: {', '.join(controllers)} over {args.bus}, {scenario.duration_s:g} s (Table 4 layout)")
+    print(table)
+    print(f"written: {out_dir}")
+    stopped = {name: run.result.safe_stop for name, run in runs.items() if run.result.safe_stop}
+    for name, reason in stopped.items():
+        fail("compare", f"{name} ended in a safe stop: {reason}", EXIT_SAFE_STOP)
+    return EXIT_SAFE_STOP if stopped else EXIT_OK
