@@ -129,11 +129,22 @@ def _build(path: Path, data: dict) -> Scenario:
         except ValueError as error:
             raise SpecError(spec.key, str(error)) from None
 
-    return Scenario(path=path, name=run.string("name", path.stem), description=run.string("description", ""),
+    name = _folder_name(run.string("name", path.stem))
+    return Scenario(path=path, name=name, description=run.string("description", ""),
                     duration_s=duration_s, period_s=period_s, controller=controller,
                     plant_parameters=plant_parameters, model=model, reference=reference,
                     measurement_spec=measurement_spec, controller_options=controller_options,
                     actuation=actuation, torque_limit_nm=torque_limit)
+
+
+def _folder_name(name: str) -> str:
+    """scenario.name names the run's folder (runs/NAME/...): one plain folder name, nothing that
+    would lead outside runs/."""
+    if (not name or name in (".", "..") or any(c in name for c in "/\\")
+            or any(ord(c) < 32 or ord(c) == 127 for c in name)):
+        raise SpecError("scenario.name", f"{name!r}: must be a plain folder name (not empty, not . or .., "
+                                         "no / or \\, no control characters)")
+    return name
 
 
 def _plant_parameters(plant: SpecReader) -> dict[str, float | bool]:
