@@ -158,3 +158,44 @@ def test_safe_stop_before_the_first_period_exits_3_in_the_safe_state(bus, tmp_pa
     assert code == EXIT_SAFE_STOP
     assert "safe stop: t = 0.000000 s: no TxPDO2_node2 (0x282)" in capsys.readouterr().err
     assert states == [State.SWITCH_ON_DISABLED, State.SWITCH_ON_DISABLED]  # disabled, then NMT stopped
+
+
+def test_control_in_real_time_records_its_deadline_misses_as_events(bus, tmp_path, capsys, monkeypatch):
+    """As `sofntsm run --mode realtime` does: one warning event per period whose torque went out after
+    the next SYNC was due. Every 50th controller step takes 2.5 ms, so there are misses (watchdogs
+    tolerant: a loaded machine stalls a process now and then)."""
+    import sofntsm.run
+    from tests.drive_files import drive_config
+
+    make_controller = sofntsm.run.make_controller
+
+    def slow_controller(*args, **kwargs):
+        controller, steps = make_controller(*args, **kwargs), [0]
+        fast_step = controller.step
+
+        def step(*step_args):
+            steps[0] += 1
+            if steps[0] % 50 == 0:
+                time.sleep(2.5e-3)
+            return fast_step(*step_args)
+
+        controller.step = step
+        return controller
+
+    monkeypatch.setattr(sofntsm.run, "make_controller", slow_controller)
+    tolerant = str(drive_config(tmp_path, tpdo_missing_periods=500, sync_missing_periods=500,
+                                rpdo_missing_periods=500))
+    scenario_file = str(SCENARIOS / "paper.toml")
+    drive = DriveThread("--bus", bus, "--mode", "realtime", "--drives", tolerant, "--once", scenario_file)
+    try:
+        args = parse("control", "--bus", bus, "--mode", "realtime", "--drives", tolerant, "--duration", "0.5",
+                     "--out", str(tmp_path / "run"), "--rerun", "none", scenario_file)
+        code = dispatch(args)
+    finally:
+        drive.stop()
+    assert code == EXIT_OK, capsys.readouterr().err
+    timing = json.loads((tmp_path / "run" / "bus.json").read_text())["timing"]
+    events = json.loads((tmp_path / "run" / "metrics.json").read_text())["events"]
+    misses = [event for event in events if event["text"].startswith("deadline miss")]
+    assert len(misses) >= 5 and {event["severity"] for event in misses} == {"warning"}
+    assert len(misses) == timing["deadline_misses"] - timing["skipped_periods"]

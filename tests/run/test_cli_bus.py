@@ -1,11 +1,13 @@
 """`sofntsm run` over the in-process virtual CAN bus (the default transport), as a user runs it."""
 
 import json
+import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from tests.drive_files import drive_config
 
@@ -77,3 +79,42 @@ def test_a_bad_drive_configuration_is_one_line_and_exit_2(tmp_path):
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and str(drives) in lines[0] and "node_id" in lines[0], lines
     assert not (tmp_path / "x").exists()
+
+
+def test_run_over_a_named_bus_runs_master_and_drives_there(tmp_path):
+    out = tmp_path / "named"
+    result = sofntsm("run", str(PAPER), "--duration", "0.2", "--bus", "virtual:my-bench", "--out", str(out),
+                     "--rerun", "none")
+    assert result.returncode == 0, result.stderr
+    assert "over virtual:my-bench" in result.stdout
+    assert json.loads((out / "bus.json").read_text())["periods"] == 200
+
+
+def test_an_unknown_bus_interface_is_refused_by_the_parser(tmp_path):
+    result = sofntsm("run", str(PAPER), "--bus", "carrier-pigeon:1", "--out", str(tmp_path / "x"))
+    assert result.returncode == 2 and "unknown python-can interface 'carrier-pigeon'" in result.stderr
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("command", ["drive", "control"])
+def test_the_two_sides_of_a_bus_refuse_direct_in_one_line(tmp_path, command):
+    result = sofntsm(command, "--bus", "direct", str(PAPER))
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"sofntsm {command}: --bus direct: "), lines
+
+
+def test_drive_ended_by_sigterm_exits_130():
+    proc = subprocess.Popen([sys.executable, "-m", "sofntsm.cli", "drive", "--bus", "virtual:alone", str(PAPER)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        ready = proc.stdout.readline()  # blocks until the drives are up (or the process ends)
+        assert ready.startswith("READY drives 1, 2 on virtual:alone"), proc.stderr.read()
+        proc.send_signal(signal.SIGTERM)  # our own child, by PID
+        out, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == ["sofntsm drive: interrupted"]
+    assert json.loads(out.strip().splitlines()[-1])["faults"] == []  # the drives closed and reported
