@@ -77,7 +77,8 @@ def check_outputs(args: argparse.Namespace, out_dir: Path) -> None:
     from sofntsm.outputs import check_can_log, check_out_dir
 
     if getattr(args, "bus", None) == DIRECT:
-        ignored = [option for option, value in (("--can-log", args.can_log), ("--drives", args.drives)) if value]
+        ignored = [option for option, given in (("--can-log", args.can_log), ("--drives", args.drives),
+                                                ("--mode realtime", args.mode == "realtime")) if given]
         if ignored:
             raise CommandError(f"{' and '.join(ignored)}: only for a bus run, not with --bus direct")
     check_out_dir(out_dir, args.force)

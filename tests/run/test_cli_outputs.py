@@ -128,12 +128,15 @@ def test_an_unwritable_can_log_is_refused_before_the_run(tmp_path, where, proble
     assert not (tmp_path / "run").exists()
 
 
-@pytest.mark.parametrize("option", ["--can-log", "--drives"])
-def test_bus_options_with_a_direct_run_are_refused(tmp_path, option):
-    value = str(tmp_path / "can.log") if option == "--can-log" else str(ROOT / "bridge" / "drives" / "virtual_two_link.toml")
+@pytest.mark.parametrize("option, value", [("--can-log", "can.log"), ("--drives", "drives.toml"),
+                                           ("--mode", "realtime")])
+def test_bus_options_with_a_direct_run_are_refused(tmp_path, option, value):
+    if option != "--mode":
+        value = str(tmp_path / value)
     result = sofntsm("run", str(PAPER), *QUICK, option, value, "--out", str(tmp_path / "run"))
     assert result.returncode == 2
-    assert one_line(result) == f"sofntsm run: {option}: only for a bus run, not with --bus direct"
+    named = "--mode realtime" if option == "--mode" else option
+    assert one_line(result) == f"sofntsm run: {named}: only for a bus run, not with --bus direct"
     assert list(tmp_path.iterdir()) == []
 
 
