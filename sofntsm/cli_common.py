@@ -74,7 +74,8 @@ def shared_bus_spec(bus):
 
 def check_outputs(args: argparse.Namespace, out_dir: Path) -> None:
     """Everything the command will write and every option it would ignore, before anything runs."""
-    from sofntsm.outputs import check_can_log, check_out_dir
+    from sofntsm.outputs import check_can_log, check_out_dir, check_rerun_file
+    from sofntsm.rerun_log import is_viewer
 
     if getattr(args, "bus", None) == DIRECT:
         ignored = [option for option, given in (("--can-log", args.can_log), ("--drives", args.drives),
@@ -84,6 +85,8 @@ def check_outputs(args: argparse.Namespace, out_dir: Path) -> None:
     check_out_dir(out_dir, args.force)
     if getattr(args, "can_log", None) is not None:
         check_can_log(args.can_log)
+    if args.rerun not in (None, "none") and not is_viewer(args.rerun):
+        check_rerun_file(args.rerun)
 
 
 def progress(total: int, label: str):

@@ -1,5 +1,5 @@
 """Where a command writes, checked before it computes: the output folder (which may replace only a
-folder sofntsm wrote itself) and the CAN log file.
+folder sofntsm wrote itself), the CAN log file and the Rerun trace file.
 
 A run folder and a comparison folder carry a marker file (MARKER) from the moment they are
 written; only a folder with it, an empty folder or a new path is replaced without --force. The
@@ -69,6 +69,17 @@ def check_can_log(path: str | Path) -> None:
         raise OutputError(f"{what} {path}: is a folder")
     if path.exists() and not os.access(path, os.W_OK):
         raise OutputError(f"{what} {path}: not writable")
+    _check_writable_place(path.absolute(), what)
+
+
+def check_rerun_file(path: str | Path) -> None:
+    """An .rrd file a trace can be written to (written beside it, then moved over it)."""
+    path = Path(path)
+    what = "Rerun trace"
+    if path.suffix != ".rrd":
+        raise OutputError(f"{what} {path}: give an .rrd file name, 'spawn', a viewer URL or 'none'")
+    if path.is_dir():
+        raise OutputError(f"{what} {path}: is a folder")
     _check_writable_place(path.absolute(), what)
 
 

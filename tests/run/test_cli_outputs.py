@@ -163,3 +163,21 @@ def test_a_plain_scenario_name_is_the_run_folder_under_runs(tmp_path):
     result = sofntsm("run", str(scenario), *QUICK, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "runs" / "my run" / "sofntsm" / "metrics.json").exists()
+
+
+@pytest.mark.parametrize("where, problem", [
+    ("folder", "is a folder"),
+    ("in_file", "is a file, not a folder"),
+    ("not_rrd", "give an .rrd file name"),
+])
+def test_an_unwritable_rerun_file_is_refused_before_the_run(tmp_path, where, problem):
+    (tmp_path / "folder.rrd").mkdir()
+    (tmp_path / "notes.txt").write_text("keep\n")
+    target = {"folder": tmp_path / "folder.rrd", "in_file": tmp_path / "notes.txt" / "trace.rrd",
+              "not_rrd": tmp_path / "notes.txt"}[where]
+    result = sofntsm("run", str(PAPER), "--duration", "2000", "--bus", "direct", "--out", str(tmp_path / "run"),
+                     "--rerun", str(target), timeout=60)
+    assert result.returncode == 2
+    line = one_line(result)
+    assert f"Rerun trace {target}: " in line and problem in line
+    assert (tmp_path / "notes.txt").read_text() == "keep\n" and not (tmp_path / "run").exists()
