@@ -7,6 +7,7 @@ current working directory and the folders it is in are never replaced, --force o
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import tempfile
@@ -37,8 +38,31 @@ def _check_writable_place(path: Path, what: str) -> None:
         raise OutputError(f"{what} {path}: cannot write in {ancestor}")
 
 
+# what run and compare folders held before they were marked: such a folder holds nothing else
+_RUN_FILES = {"metrics.json", "trace.csv", "trace.rrd", "bus.json", "report"}
+_COMPARE_FILES = {"table.txt", "compare.rrd", "report"}
+
+
 def written_by_sofntsm(folder: Path) -> bool:
-    return (Path(folder) / MARKER).is_file()
+    """A folder with the marker, or an unmarked run or comparison folder of an earlier sofntsm."""
+    folder = Path(folder)
+    return (folder / MARKER).is_file() or _unmarked_run(folder) or _unmarked_comparison(folder)
+
+
+def _unmarked_run(folder: Path) -> bool:
+    if not {p.name for p in folder.iterdir()} <= _RUN_FILES:
+        return False
+    try:
+        summary = json.loads((folder / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(summary, dict) and {"scenario", "controller", "period_s", "metrics"} <= summary.keys()
+
+
+def _unmarked_comparison(folder: Path) -> bool:
+    runs = [entry for entry in folder.iterdir() if entry.name not in _COMPARE_FILES]
+    return (folder / "table.txt").is_file() and bool(runs) and all(
+        entry.is_dir() and not entry.is_symlink() and _unmarked_run(entry) for entry in runs)
 
 
 def check_out_dir(out_dir: str | Path, force: bool = False) -> None:

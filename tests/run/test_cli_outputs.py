@@ -181,3 +181,32 @@ def test_an_unwritable_rerun_file_is_refused_before_the_run(tmp_path, where, pro
     line = one_line(result)
     assert f"Rerun trace {target}: " in line and problem in line
     assert (tmp_path / "notes.txt").read_text() == "keep\n" and not (tmp_path / "run").exists()
+
+
+def test_an_unmarked_folder_of_an_earlier_sofntsm_is_replaced_one_with_more_in_it_is_not(tmp_path):
+    """Run and comparison folders from before the marker hold only what a run writes."""
+    out = tmp_path / "cmp"
+    assert sofntsm("compare", str(PAPER), *QUICK, "--controllers", "sofntsm", "--out", str(out)).returncode == 0
+    for marker in (out / ".sofntsm-run", out / "sofntsm" / ".sofntsm-run"):
+        marker.unlink()
+    again = sofntsm("compare", str(PAPER), *QUICK, "--controllers", "mobayen", "--out", str(out))
+    assert again.returncode == 0, again.stderr
+    assert (out / "mobayen").is_dir() and not (out / "sofntsm").exists()
+
+    run = out / "mobayen"
+    (run / ".sofntsm-run").unlink()
+    (run / "notes.txt").write_text("mine\n")
+    refused = sofntsm("run", str(PAPER), *QUICK, "--out", str(run))
+    assert refused.returncode == 2 and "not written by sofntsm" in one_line(refused)
+    assert (run / "notes.txt").read_text() == "mine\n"
+
+
+@pytest.mark.parametrize("files", [{"table.txt": "my table\n"}, {"metrics.json": "{}\n", "trace.csv": "t\n"}])
+def test_a_folder_that_only_looks_like_an_earlier_run_is_refused(tmp_path, files):
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    for name, text in files.items():
+        (folder / name).write_text(text)
+    result = sofntsm("run", str(PAPER), *QUICK, "--out", str(folder))
+    assert result.returncode == 2 and "not written by sofntsm" in one_line(result)
+    assert {p.name: p.read_text() for p in folder.iterdir()} == files
