@@ -8,8 +8,8 @@ import sys
 import threading
 from pathlib import Path
 
-from sofntsm.cli_common import (EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_SAFE_STOP,  # noqa: F401
-                                bad_input_errors, bus_argument, fail)
+from sofntsm.cli_common import (EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK,  # noqa: F401
+                                EXIT_SAFE_STOP, bad_input_errors, bus_argument, fail)
 
 RERUN_HELP = ("Rerun trace: an .rrd file, 'spawn' (a local viewer) or a viewer URL; 'none' for no trace "
               "(default: an .rrd in the output folder)")
@@ -44,7 +44,7 @@ def _report(args: argparse.Namespace) -> int:
 def _scenario_options(parser: argparse.ArgumentParser, duration: bool = True) -> None:
     parser.add_argument("scenario", type=Path, help="scenario file (TOML)")
     if duration:
-        parser.add_argument("--duration", type=float, help="simulated time (s), instead of the scenario's")
+        parser.add_argument("--duration", type=float, metavar="S", help="simulated time (s), instead of the scenario's")
 
 
 def _bus_options(parser: argparse.ArgumentParser, in_process: bool) -> None:
@@ -80,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     from sofntsm.bus_commands import control_command, drive_command
     from sofntsm.run_commands import compare_command, run_command
 
-    parser = argparse.ArgumentParser(prog="sofntsm", description=__doc__)
+    parser = argparse.ArgumentParser(prog="sofntsm", description=__doc__, epilog=EXIT_CODES_HELP)
     commands = parser.add_subparsers(dest="command", required=True)
 
     run = commands.add_parser("run", help="run a scenario and write its metrics and trace")

@@ -9,6 +9,9 @@ from pathlib import Path
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT, EXIT_SAFE_STOP = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  # Ctrl-C or SIGTERM: 128 + SIGINT, as shells report an interrupted command
+EXIT_CODES_HELP = ("exit codes: 0 done; 1 failure (drives not answering, bus errors); 2 bad input (a file, an "
+                   "argument, an output that must not be written); 3 the run ended in its safe stop (its trace is "
+                   "written); 130 interrupted (Ctrl-C, SIGTERM)")
 
 DIRECT, VIRTUAL = "direct", "virtual"  # --bus values that are no python-can INTERFACE:CHANNEL
 METRIC_LABELS = (("iae", "IAE (rad s)"), ("itae", "ITAE (rad s^2)"), ("isv", "ISV (N^2 m^2 s)"),
