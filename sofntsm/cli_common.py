@@ -77,19 +77,24 @@ def shared_bus_spec(bus):
 
 def check_outputs(args: argparse.Namespace, out_dir: Path) -> None:
     """Everything the command will write and every option it would ignore, before anything runs."""
-    from sofntsm.outputs import check_can_log, check_out_dir, check_rerun_file
+    from sofntsm.outputs import check_apart, check_can_log, check_out_dir, check_rerun_file
     from sofntsm.rerun_log import is_viewer
 
-    if getattr(args, "bus", None) == DIRECT:
+    if args.bus == DIRECT:
         ignored = [option for option, given in (("--can-log", args.can_log), ("--drives", args.drives),
                                                 ("--mode realtime", args.mode == "realtime")) if given]
         if ignored:
             raise CommandError(f"{' and '.join(ignored)}: only for a bus run, not with --bus direct")
     check_out_dir(out_dir, args.force)
-    if getattr(args, "can_log", None) is not None:
+    if args.can_log is not None:
         check_can_log(args.can_log)
-    if args.rerun not in (None, "none") and not is_viewer(args.rerun):
+    rerun_file = args.rerun not in (None, "none") and not is_viewer(args.rerun)
+    if rerun_file:
         check_rerun_file(args.rerun)
+    outputs = {"CAN log": args.can_log, "Rerun trace": Path(args.rerun) if rerun_file else None}
+    inputs = {"scenario file": args.scenario, "drive configuration": args.drives}
+    check_apart(out_dir, {what: path for what, path in outputs.items() if path is not None},
+                {what: path for what, path in inputs.items() if path is not None})
 
 
 def progress(total: int, label: str):

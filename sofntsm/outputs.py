@@ -83,6 +83,25 @@ def check_out_dir(out_dir: str | Path, force: bool = False) -> None:
     _check_writable_place(path.absolute(), what)
 
 
+def _inside(path: Path, folder: Path) -> bool:
+    path, folder = Path(path).resolve(), Path(folder).resolve()
+    return path == folder or folder in path.parents
+
+
+def check_apart(out_dir: str | Path, outputs: dict[str, Path], inputs: dict[str, Path]) -> None:
+    """Files a command writes beside its output folder (by what they are, e.g. "CAN log") must not be
+    in it: the folder is replaced as a whole when the run is written. Files it reads must not be in an
+    existing output folder that --force would replace."""
+    for what, path in outputs.items():
+        if _inside(path, out_dir):
+            raise OutputError(f"{what} {path}: inside the output folder {out_dir}, which is replaced as a whole; "
+                              "write it elsewhere")
+    if Path(out_dir).is_dir():
+        for what, path in inputs.items():
+            if _inside(path, out_dir):
+                raise OutputError(f"output folder {out_dir}: holds the {what} {path}; never replaced")
+
+
 def check_can_log(path: str | Path) -> None:
     """A CAN log (candump format) that can be written: a .log file name, not a folder, in a folder."""
     path = Path(path)

@@ -210,3 +210,27 @@ def test_a_folder_that_only_looks_like_an_earlier_run_is_refused(tmp_path, files
     result = sofntsm("run", str(PAPER), *QUICK, "--out", str(folder))
     assert result.returncode == 2 and "not written by sofntsm" in one_line(result)
     assert {p.name: p.read_text() for p in folder.iterdir()} == files
+
+
+@pytest.mark.parametrize("option, name, what", [("--can-log", "can.log", "CAN log"),
+                                                ("--rerun", "trace.rrd", "Rerun trace")])
+def test_a_file_written_inside_the_output_folder_is_refused(tmp_path, option, name, what):
+    """The output folder is replaced as a whole when the run is written: a CAN log or trace written
+    into it during the run would be gone."""
+    out = tmp_path / "run"
+    bus = ("--bus", "virtual") if option == "--can-log" else ("--bus", "direct")
+    result = sofntsm("run", str(PAPER), "--duration", "2000", *bus, "--out", str(out), option, str(out / name),
+                     timeout=60)
+    assert result.returncode == 2
+    assert one_line(result) == (f"sofntsm run: {what} {out / name}: inside the output folder {out}, which is "
+                                "replaced as a whole; write it elsewhere")
+
+
+def test_force_never_replaces_a_folder_holding_the_scenario_file(tmp_path):
+    folder = tmp_path / "scenarios"
+    folder.mkdir()
+    scenario = folder / "mine.toml"
+    scenario.write_text(f'include = "{PAPER}"\n')
+    result = sofntsm("run", str(scenario), *QUICK, "--out", str(folder), "--force")
+    assert result.returncode == 2 and one_line(result).endswith(f"holds the scenario file {scenario}; never replaced")
+    assert scenario.exists()
