@@ -12,13 +12,20 @@ from sofntsm.cli_common import (DIRECT, EXIT_OK, EXIT_SAFE_STOP, VIRTUAL, check_
                                 progress, report_run, tracing)
 
 
-def _execute(args: argparse.Namespace, scenario, controller: str, on_step, plant=None):
+def _execute(args: argparse.Namespace, scenario, controller: str, on_step, plant=None, can_log: Path | None = None):
     from sofntsm.run import run_direct, run_on_bus
 
     if args.bus == DIRECT:
         return run_direct(scenario, controller, plant=plant, on_step=on_step)
     spec = None if args.bus == VIRTUAL else args.bus  # None: a `virtual` channel of the run's own
-    return run_on_bus(scenario, controller, args.drives, args.mode, args.can_log, spec=spec, on_step=on_step)
+    return run_on_bus(scenario, controller, args.drives, args.mode, can_log, spec=spec, on_step=on_step)
+
+
+def _can_log_of(can_log: Path | None, controller: str, controllers: list[str]) -> Path | None:
+    """A comparison's CAN log per controller (FILE-CONTROLLER.log), so that none overwrites another."""
+    if can_log is None or len(controllers) == 1:
+        return can_log
+    return can_log.with_name(f"{can_log.stem}-{controller}{can_log.suffix}")
 
 
 def run_command(args: argparse.Namespace) -> int:
@@ -33,7 +40,7 @@ def run_command(args: argparse.Namespace) -> int:
     with trace_writer(traced, args.rerun, args.mode) as background:
         bar, on_step = progress(scenario.n_steps, f"{scenario.name}/{controller}")
         with bar:
-            run = _execute(args, scenario, controller, on_step)
+            run = _execute(args, scenario, controller, on_step, can_log=args.can_log)
         writers = (write_bus_json, trace_extra_writer(args.rerun, background)) if traced else (write_bus_json,)
         write_run_dir(run, out_dir, extra_writers=writers, force=args.force)
     return report_run("run", run, str(args.bus), out_dir)
@@ -59,7 +66,8 @@ def compare_command(args: argparse.Namespace) -> int:
             for name in controllers:
                 bar, on_step = progress(scenario.n_steps, f"{scenario.name}/{name}")
                 with bar:
-                    runs[name] = _execute(args, scenario, name, on_step, plant=plant)
+                    runs[name] = _execute(args, scenario, name, on_step, plant=plant,
+                                          can_log=_can_log_of(args.can_log, name, controllers))
         table = format_table({name: run.metrics for name, run in runs.items() if run.metrics})
         # the whole comparison folder is staged and replaced at once, as a run folder is
         with staged_folder(out_dir, "sofntsm compare", args.force) as staging:

@@ -118,3 +118,12 @@ def test_drive_ended_by_sigterm_exits_130():
     assert proc.returncode == 130, err
     assert err.strip().splitlines() == ["sofntsm drive: interrupted"]
     assert json.loads(out.strip().splitlines()[-1])["faults"] == []  # the drives closed and reported
+
+
+def test_compare_over_the_bus_writes_a_can_log_per_controller(tmp_path):
+    result = sofntsm("compare", str(PAPER), "--duration", "0.1", "--controllers", "sofntsm", "mobayen",
+                     "--out", str(tmp_path / "cmp"), "--rerun", "none", "--can-log", str(tmp_path / "can.log"))
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in tmp_path.glob("*.log")) == ["can-mobayen.log", "can-sofntsm.log"]
+    for name in ("sofntsm", "mobayen"):
+        assert len((tmp_path / f"can-{name}.log").read_text().splitlines()) > 7 * 100
