@@ -9,7 +9,7 @@ import threading
 from pathlib import Path
 
 from sofntsm.cli_common import (EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK,  # noqa: F401
-                                EXIT_SAFE_STOP, bad_input_errors, bus_argument, fail)
+                                EXIT_SAFE_STOP, bad_input_errors, bus_argument, bus_modes, fail, is_setup_failure)
 
 RERUN_HELP = ("Rerun trace: an .rrd file, 'spawn' (a local viewer) or a viewer URL; 'none' for no trace "
               "(default: an .rrd in the output folder)")
@@ -50,15 +50,13 @@ def _scenario_options(parser: argparse.ArgumentParser, duration: bool = True) ->
 def _bus_options(parser: argparse.ArgumentParser, in_process: bool) -> None:
     """--bus, --mode, --drives: one meaning for every command (direct | virtual | INTERFACE:CHANNEL);
     the commands of one side of a bus need a bus (no default, direct refused)."""
-    from bridge.timing import MODES
-
     if in_process:
         parser.add_argument("--bus", type=bus_argument, default="virtual", metavar="direct|virtual|INTERFACE:CHANNEL",
                             help=IN_PROCESS_BUS_HELP)
     else:
         parser.add_argument("--bus", type=bus_argument, required=True, metavar="INTERFACE:CHANNEL",
                             help=SHARED_BUS_HELP)
-    parser.add_argument("--mode", choices=MODES, default="lockstep",
+    parser.add_argument("--mode", choices=bus_modes(), default="lockstep",
                         help="bus runs: lockstep (simulated time, one period per SYNC, as fast as possible) or "
                              "realtime (SYNC paced by the wall clock)")
     parser.add_argument("--drives", type=Path, metavar="FILE",
@@ -142,9 +140,7 @@ def dispatch(args: argparse.Namespace, **handler_kwargs) -> int:
     except KeyboardInterrupt:
         return fail(args.command, "interrupted", EXIT_INTERRUPTED)
     except Exception as error:
-        from bridge.master import DriveSetupError  # here, not above: a direct run needs no python-can
-
-        if isinstance(error, DriveSetupError):
+        if is_setup_failure(error):
             return fail(args.command, str(error), EXIT_FAILURE)
         raise
 

@@ -40,6 +40,19 @@ def bad_input_errors() -> tuple[type[Exception], ...]:
     return ScenarioError, CommandError, OutputError, DriveConfigError, BusConfigError, BusLoadError, PeriodError
 
 
+def is_setup_failure(error: Exception) -> bool:
+    """Drives that do not come up (exit 1). Asked only on an error: a direct run imports no python-can."""
+    from bridge.master import DriveSetupError
+
+    return isinstance(error, DriveSetupError)
+
+
+def bus_modes() -> tuple[str, ...]:
+    from bridge.timing import MODES
+
+    return tuple(MODES)
+
+
 def load_run_scenario(args: argparse.Namespace):
     """The scenario file of the command, with --duration (where the command has it) applied."""
     from core.scenario import load_scenario
