@@ -7,9 +7,9 @@ Lockstep: R repeats of each, alternating, medians of the wall-clock time of run_
 over SDO included) and its ratio to the direct loop (with the same codec; the traces are checked
 identical):
   direct           the plant FMU in-process (DirectHardware with the drive configuration's codec)
-  bus, inline      master and virtual drives in one thread in the cyclic phase (the default of
-                   bridge.inprocess for lockstep; the drives' own thread serves start-up)
-  bus, threaded    the drives in their own thread throughout (two hand-overs per period)
+  bus, lockstep    the synchronous bus (bridge.lockstep, the default of bridge.inprocess for lockstep):
+                   the drives answer inside the master's send, in its thread
+  bus, threaded    `virtual`, the drives in their own thread (two hand-overs per period)
 Target: the bus run at least 5x faster than real time.
 
 Real time: S seconds at 1 kHz, SYNC from python-can's periodic send (a thread on `virtual`), the
@@ -27,8 +27,8 @@ import numpy as np
 
 from bridge.drive_config import load_drive_config
 from bridge.inprocess import InProcessBus
-from bridge.master import format_report
-from bridge.codec import Cia402Codec
+from sofntsm.bus_report import format_report
+from bridge import protocols
 from plant_fmu.plant import PlantFmu
 from core.hardware import DirectHardware
 from core.loop import GridReference, run_loop
@@ -47,17 +47,17 @@ def timed_run(scenario, hardware):
 
 
 def lockstep(scenario, config, repeats: int) -> None:
-    times: dict[str, list[float]] = {"direct": [], "bus, inline": [], "bus, threaded": []}
+    times: dict[str, list[float]] = {"direct": [], "bus, lockstep": [], "bus, threaded": []}
     identical = True
     with PlantFmu() as plant:
         plant.set_parameters(scenario.plant_parameters)
         for _ in range(repeats):
             hardware = DirectHardware(plant, scenario.period_s, scenario.measurement(), None, scenario.actuation,
-                                      codec=Cia402Codec(config.joints, scenario.torque_limit_nm))
+                                      codec=protocols.for_config(config).codec(config, scenario.torque_limit_nm))
             wall, direct = timed_run(scenario, hardware)
             times["direct"].append(wall)
-            for name, inline in (("bus, inline", True), ("bus, threaded", False)):
-                with InProcessBus(scenario, config, inline=inline) as setup:
+            for name, synchronous in (("bus, lockstep", True), ("bus, threaded", False)):
+                with InProcessBus(scenario, config, synchronous=synchronous) as setup:
                     wall, bus = timed_run(scenario, setup.master)
                 times[name].append(wall)
                 different = [n for n in direct.trace.names() if not np.array_equal(direct.trace[n], bus.trace[n])]

@@ -28,8 +28,8 @@ import uuid
 import can
 import canopen
 
-from bridge.cia402 import EDS_PATH
-from bridge.pdo import PdoLayout
+from bridge.cia402.profile import EDS_PATH
+from bridge.cia402.pdo import PdoLayout
 
 NODES = (1, 2)
 SYNC_ID = 0x80

@@ -1,16 +1,16 @@
-"""The wire: CiA 402 over python-can, between the controller's run loop and the plant FMU.
+"""The wire: drive protocols over python-can, between the controller's run loop and the plant FMU.
 
-One module per layer, one job each:
+Generic modules, one job each (none knows a drive protocol or the joint count):
+    protocols      the registry: the drive file's `protocol = "NAME"` -> its plug-in (DriveProtocol)
+    drive_config   the drive file's generic part (protocol, bus bitrate and load, joints' names)
     bus            a python-can bus from "INTERFACE:CHANNEL" (virtual, socketcan, udp_multicast, ...)
-    drive_config   the drive configuration file (node ids, scaling, torques, bitrate, timeouts)
-    codec          SI units <-> wire integers: the only place scaling and quantization happen
-    cia402         the drive profile: objects, PDO layout, controlword/statusword, state machine
-    pdo            the per-frame struct layout compiled from canopen's PDO maps
+    lockstep       a synchronous bus: frames handled in the sender's thread (in-process lockstep)
     wire           counting what arrives unexpected
     busload        frame bits, the load of a cycle, its refusal
     timing         the period on the wire, real-time statistics
-    drive          plant side: the virtual drives around one plant FMU
-    master         controller side: the HardwareInterface over the bus
-    canlog, dbc    candump logs of a run, the DBC that decodes them
-    inprocess      master and virtual drives in one process (`virtual`)
+    canlog         candump logs of a run
+    dbc            `python -m bridge.dbc`: the DBC of a setup, from its protocol
+    inprocess      master and virtual drives in one process
+
+Protocols, a package each: cia402 (CiA 402 cyclic synchronous torque over CANopen).
 """

@@ -1,5 +1,5 @@
-"""Bus load: bits per classic CAN frame, the load of one CiA 402 cycle, and the refusal of a
-configuration the bitrate cannot carry at the chosen period.
+"""Bus load: bits per classic CAN frame, the load of one cycle's frames (their lengths come from
+the drive protocol), and the refusal of a configuration the bitrate cannot carry at the period.
 
 The estimate is the worst case (CAN-FACTS.md): a classic frame with an 11-bit id and n data bytes
 is 47 + 8n bits (SOF, arbitration, control, data, CRC, delimiters, ACK, EOF and the 3-bit
@@ -49,11 +49,6 @@ def cycle_load(payload_lengths: Iterable[int], period_s: float, bitrate: int) ->
     return CycleLoad(len(lengths), sum(frame_bits(n) for n in lengths), period_s, bitrate)
 
 
-def cia402_cycle_lengths(n_joints: int, tpdo_lengths=(8, 4), rpdo_lengths=(4,)) -> list[int]:
-    """Data lengths of one CST cycle: SYNC (0 bytes), then per joint its TPDOs and RPDOs."""
-    return [0] + [n for _ in range(n_joints) for n in (*tpdo_lengths, *rpdo_lengths)]
-
-
 def check_bus_load(load: CycleLoad, max_percent: float, what: str) -> None:
     """Refuse a cyclic load above max_percent of the bitrate, saying what would fit."""
     if load.percent > max_percent:
@@ -65,11 +60,3 @@ def check_bus_load(load: CycleLoad, max_percent: float, what: str) -> None:
             f"use a period of at least {period_min * 1e3:.3f} ms, a higher bitrate, fewer joints "
             "per bus, or CAN FD")
 
-
-def measured_load(frame_lengths: Iterable[int], duration_s: float, bitrate: int) -> tuple[float, float]:
-    """(frames/s, worst-case percent of the bitrate) of frames seen over duration_s."""
-    lengths = list(frame_lengths)
-    if duration_s <= 0:
-        return 0.0, 0.0
-    bits = sum(frame_bits(n) for n in lengths)
-    return len(lengths) / duration_s, 100.0 * bits / (duration_s * bitrate)

@@ -15,12 +15,13 @@ from bridge.bus import BusSpec, open_bus
 
 
 class CanLogRecorder:
-    def __init__(self, spec: BusSpec, path: str | Path):
+    def __init__(self, spec: BusSpec, path: str | Path, bus: can.BusABC | None = None):
+        """bus: the listening bus to use (opened for the spec by default; the recorder shuts it down)."""
         self.path = Path(path)
         if self.path.suffix != ".log":
             raise ValueError(f"CAN log {self.path}: the candump format needs a .log file name")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.bus = open_bus(spec)
+        self.bus = bus if bus is not None else open_bus(spec)
         self.writer = can.Logger(str(self.path))  # -> can.CanutilsLogWriter
         # the writer's method, not the writer: Notifier.stop() would close the file before the rest is written
         self.notifier = can.Notifier(self.bus, [self.writer.on_message_received], timeout=0.05)

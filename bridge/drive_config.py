@@ -1,9 +1,11 @@
 """Drive configuration files (TOML): what is drive-specific about one setup.
 
-Node id per joint, the scaling to counts, velocity units and per-mille torque, direction, gear
-ratio, rated and max torque, the bitrate, and the timeouts of the watchdogs on both sides. Pointing
-a scenario at other drives is a change of this file, not of code. Every problem is one
-DriveConfigError naming the file, the key and the problem."""
+The generic part read here: which drive protocol (`protocol = "cia402"`, required: a file says
+what its drives speak), a description, the bus (bitrate, the load allowed) and the joints' names;
+the rest of the file (the joints' other keys, further tables) is the protocol's part, read by its
+plug-in (bridge.protocols) into a DriveConfig subclass of its own. Pointing a scenario at other
+drives is a change of this file, not of code. Every problem is one DriveConfigError naming the
+file, the key and the problem."""
 
 from __future__ import annotations
 
@@ -13,9 +15,7 @@ from pathlib import Path
 from core.spec import InputFileError, SpecError, SpecReader, read_toml
 
 DEFAULT_DRIVE_CONFIG = Path(__file__).parent / "drives" / "virtual_two_link.toml"
-TOP_LEVEL_KEYS = ("description", "eds", "bus", "timing", "joints")
-INT16_MAX = 32767
-UINT32_MAX = 0xFFFFFFFF
+COMMON_KEYS = ("description", "protocol", "bus", "joints")
 STANDARD_BITRATES = (10_000, 20_000, 50_000, 125_000, 250_000, 500_000, 800_000, 1_000_000)
 
 
@@ -24,46 +24,19 @@ class DriveConfigError(InputFileError):
 
 
 @dataclass(frozen=True)
-class JointDrive:
-    name: str
-    node_id: int  # CANopen node id, 1..127
-    counts_per_rad: float  # position actual 0x6064 per joint rad (encoder counts per rev x gear / 2 pi)
-    velocity_units_per_rad_s: float  # velocity actual 0x606C per joint rad/s
-    direction: int  # +1, or -1 when the drive counts against the joint's positive sense
-    gear_ratio: float  # motor turns per joint turn; joint torque = motor torque x gear ratio
-    rated_torque_mnm: int  # 0x6076, motor side, mN m
-    max_torque_permille: int  # 0x6072, per mille of rated torque
-
-    @property
-    def rated_joint_torque_nm(self) -> float:
-        return self.rated_torque_mnm / 1000.0 * self.gear_ratio
-
-
-@dataclass(frozen=True)
-class Timing:
-    heartbeat_producer_ms: int  # 0x1017 written to each drive
-    heartbeat_timeout_ms: int  # master: a drive's last heartbeat older than this = lost
-    tpdo_timeout_ms: int  # master, lockstep: all TPDOs of a SYNC within this wall-clock time
-    tpdo_missing_periods: int  # master, real time: a joint's TPDOs absent this many periods
-    sync_missing_periods: int  # drive, real time: no SYNC for this many periods -> fault
-    lockstep_sync_timeout_ms: int  # drive, lockstep: no SYNC for this long (wall clock) -> fault
-    rpdo_missing_periods: int  # drive: this many SYNCs in a row without its RPDO -> fault
-    sdo_timeout_ms: int  # master: one SDO response
-
-
-@dataclass(frozen=True)
 class DriveConfig:
+    """The generic part; a protocol's config adds its fields (and its joints carry `.name`)."""
+
     path: Path
     description: str
-    eds_path: Path
+    protocol: str
     bitrate: int  # bit/s
     max_bus_load_percent: float  # refuse a configuration whose worst-case load exceeds this
-    timing: Timing
-    joints: tuple[JointDrive, ...]
+    joints: tuple  # per joint: the protocol's joint record, with .name
 
     @property
-    def node_ids(self) -> tuple[int, ...]:
-        return tuple(j.node_id for j in self.joints)
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.joints)
 
     def check_joint_count(self, n_joints: int) -> None:
         if len(self.joints) != n_joints:
@@ -73,22 +46,22 @@ class DriveConfig:
 
 def load_drive_config(path: str | Path | None = None) -> DriveConfig:
     """Read and check a drive configuration file (the shipped virtual two-link one by default)."""
+    from bridge import protocols
+
     path = Path(path) if path is not None else DEFAULT_DRIVE_CONFIG
     data = read_toml(path, DriveConfigError)
     try:
-        return _build(path, data)
+        root = SpecReader(data, "")
+        name = root.string("protocol", choices=protocols.names())
+        protocol = protocols.get(name)
+        root.allow_keys(*COMMON_KEYS, *protocol.config_keys)
+        common, joints = _common(path, root, name, protocol.joint_keys)
+        return protocol.read_config(common, root, joints)
     except SpecError as error:
         raise DriveConfigError(path, error.key, error.message) from None
 
 
-def _build(path: Path, data: dict) -> DriveConfig:
-    root = SpecReader(data, "")
-    root.allow_keys(*TOP_LEVEL_KEYS)
-    eds_name = root.string("eds")
-    eds_path = (path.parent / eds_name).resolve()
-    if not eds_path.is_file():
-        raise SpecError("eds", f"no such file: {eds_path}")
-
+def _common(path: Path, root: SpecReader, protocol: str, joint_keys) -> tuple[dict, list[tuple[str, SpecReader]]]:
     bus = root.table("bus")
     bus.allow_keys("bitrate", "max_load_percent")
     bitrate = bus.integer("bitrate")
@@ -97,53 +70,15 @@ def _build(path: Path, data: dict) -> DriveConfig:
     max_load = bus.number("max_load_percent", 100.0, positive=True)
     if max_load > 100:
         raise SpecError("bus.max_load_percent", f"must be <= 100, got {max_load}")
-
-    timing_spec = root.table("timing")
-    names = ("heartbeat_producer_ms", "heartbeat_timeout_ms", "tpdo_timeout_ms", "tpdo_missing_periods",
-             "sync_missing_periods", "lockstep_sync_timeout_ms", "rpdo_missing_periods", "sdo_timeout_ms")
-    timing_spec.allow_keys(*names)
-    values = {}
-    for name in names:
-        value = timing_spec.integer(name)
-        if value < 1:
-            raise SpecError(f"timing.{name}", f"must be >= 1, got {value}")
-        values[name] = value
-    if values["heartbeat_producer_ms"] > 0xFFFF:
-        raise SpecError("timing.heartbeat_producer_ms", "must fit 0x1017 (UNSIGNED16, <= 65535)")
-    if values["heartbeat_timeout_ms"] <= values["heartbeat_producer_ms"]:
-        raise SpecError("timing.heartbeat_timeout_ms",
-                        f"must exceed heartbeat_producer_ms ({values['heartbeat_producer_ms']}), "
-                        f"got {values['heartbeat_timeout_ms']}")
-    timing = Timing(**values)
-
-    joints = []
-    seen: dict[int, str] = {}
+    joints: list[tuple[str, SpecReader]] = []
+    names: set[str] = set()
     for entry in root.tables("joints"):
-        entry.allow_keys("name", "node_id", "counts_per_rad", "velocity_units_per_rad_s", "direction", "gear_ratio",
-                         "rated_torque_mnm", "max_torque_permille")
+        entry.allow_keys("name", *joint_keys)
         name = entry.string("name", f"joint{len(joints) + 1}")
-        node_id = entry.integer("node_id")
-        if not 1 <= node_id <= 127:
-            raise SpecError(f"{entry.key}.node_id", f"must be 1..127, got {node_id}")
-        if node_id in seen:
-            raise SpecError(f"{entry.key}.node_id", f"node id {node_id} is already joint {seen[node_id]!r}")
-        seen[node_id] = name
-        direction = entry.integer("direction", 1)
-        if direction not in (1, -1):
-            raise SpecError(f"{entry.key}.direction", f"must be 1 or -1, got {direction}")
-        rated = entry.integer("rated_torque_mnm")
-        if not 1 <= rated <= UINT32_MAX:
-            raise SpecError(f"{entry.key}.rated_torque_mnm", f"must be 1..{UINT32_MAX} (0x6076, UNSIGNED32), got {rated}")
-        max_torque = entry.integer("max_torque_permille")
-        if not 1 <= max_torque <= INT16_MAX:
-            raise SpecError(f"{entry.key}.max_torque_permille",
-                            f"must be 1..{INT16_MAX} (a target torque 0x6071 is INTEGER16), got {max_torque}")
-        joints.append(JointDrive(
-            name=name, node_id=node_id,
-            counts_per_rad=entry.number("counts_per_rad", positive=True),
-            velocity_units_per_rad_s=entry.number("velocity_units_per_rad_s", positive=True),
-            direction=direction,
-            gear_ratio=entry.number("gear_ratio", positive=True),
-            rated_torque_mnm=rated, max_torque_permille=max_torque))
-    return DriveConfig(path=path, description=root.string("description", ""), eds_path=eds_path, bitrate=bitrate,
-                       max_bus_load_percent=max_load, timing=timing, joints=tuple(joints))
+        if name in names:
+            raise SpecError(f"{entry.key}.name", f"joint name {name!r} is used twice")
+        names.add(name)
+        joints.append((name, entry))
+    common = {"path": path, "description": root.string("description", ""), "protocol": protocol,
+              "bitrate": bitrate, "max_bus_load_percent": max_load}
+    return common, joints

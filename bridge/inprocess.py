@@ -1,18 +1,24 @@
-"""Master and virtual drives in one process over python-can's `virtual` bus (drives in a thread):
-the embedded default `sofntsm run --bus virtual` uses, and what the tests and benchmarks drive."""
+"""Master and virtual drives in one process: the embedded default `sofntsm run --bus virtual` uses,
+and what the tests and benchmarks drive. The drive file's protocol (bridge.protocols) makes both.
+
+Lockstep runs on a synchronous bus (bridge.lockstep): the drives answer inside the master's send.
+Real time, or a spec naming another bus (e.g. udp_multicast in a namespace), runs the drives in a
+thread of their own reading their bus."""
 
 from __future__ import annotations
 
+import threading
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from bridge import protocols
 from bridge.bus import BusSpec, open_bus
 from bridge.canlog import CanLogRecorder
-from bridge.drive import VirtualDrives
 from bridge.drive_config import DriveConfig, load_drive_config
-from bridge.master import Cia402Master
+from bridge.lockstep import LockstepBus
+from bridge.protocols import BusMaster, VirtualDrives
 from bridge.timing import Mode
 from plant_fmu.plant import PlantFmu
 from core.scenario import PLANT_JOINTS, Scenario
@@ -24,31 +30,74 @@ def resolve_drive_config(drive_config: DriveConfig | str | Path | None) -> Drive
     return config
 
 
+class DriveThread:
+    """Serves in-process virtual drives: a thread polling their bus; on a LockstepBus their frames
+    come in the sender's thread instead, and the thread only runs their watchdogs (both under one
+    lock, so a frame and a watchdog never run at once)."""
+
+    def __init__(self, drives: VirtualDrives, bus, tick_s: float = 0.005):
+        self.drives, self.tick_s = drives, tick_s
+        self.lock = threading.Lock()
+        self.synchronous = isinstance(bus, LockstepBus)
+        if self.synchronous:
+            bus.set_receiver(drives.handle, self.lock)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        with self.lock:
+            self.drives.boot()
+        self._thread = threading.Thread(target=self._loop, name="virtual-drives", daemon=True)
+        self._thread.start()
+
+    def _loop(self) -> None:
+        while not self._stop.is_set():
+            if self.synchronous:
+                self._stop.wait(self.tick_s)
+                with self.lock:
+                    self.drives.check_watchdogs()
+            else:
+                self.drives.poll(self.tick_s)
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+            self._thread = None
+
+
 class InProcessBus:
-    """The virtual drives (thread) and the master on one bus, by default a `virtual` channel of their
-    own (spec: another bus both can share from one process, e.g. udp_multicast in a namespace).
+    """The virtual drives and the master on one bus, by default a channel of their own: a
+    LockstepBus in lockstep, python-can's `virtual` in real time (spec: another bus both can share
+    from one process, e.g. udp_multicast in a namespace).
 
     .master is the HardwareInterface; .drives the plant side (for tests: its counters, states).
     can_log: a candump .log file of every frame. diagnostics (lockstep only): the trace gets the
-    plant's true state from the drives, as the direct loop gives it. inline (lockstep; default
-    there): in the cyclic phase the master's thread runs the drives between its sends and its
-    receives (bridge.drive.VirtualDrives.pump); False keeps them in their thread throughout.
+    plant's true state from the drives, as the direct loop gives it. synchronous (lockstep; default
+    there when no spec is given): the LockstepBus; False: `virtual`, the drives in their thread.
     wrap_drive_bus / wrap_master_bus (tests): a function of the opened bus returning the bus to use."""
 
     def __init__(self, scenario: Scenario, drive_config: DriveConfig | str | Path | None = None,
                  mode: Mode = "lockstep", can_log: str | Path | None = None, plant: PlantFmu | None = None,
-                 spec: BusSpec | None = None, inline: bool | None = None, wrap_drive_bus=None, wrap_master_bus=None):
+                 spec: BusSpec | None = None, synchronous: bool | None = None, wrap_drive_bus=None,
+                 wrap_master_bus=None):
         self.config = resolve_drive_config(drive_config)
+        self.protocol = protocols.for_config(self.config)
+        if synchronous is None:
+            synchronous = mode == "lockstep" and spec is None
+        if synchronous and (mode != "lockstep" or spec is not None):
+            raise ValueError("the synchronous bus is for lockstep in one process: in real time the drives run "
+                             "on their own, and a named bus delivers as it does")
         self.spec = spec or BusSpec("virtual", f"sofntsm-{uuid.uuid4().hex}")
-        if inline is None:  # inline needs a bus that delivers at send time: `virtual`
-            inline = mode == "lockstep" and self.spec.interface == "virtual"
+        self.synchronous = synchronous
         self._owns_plant = plant is None
         self.plant = plant or PlantFmu()
-        self.recorder = self.drives = self.master = None
+        self.recorder = self.drives = self.master = self.drive_thread = None
         self._buses = []
         try:
             self.plant.set_parameters(scenario.plant_parameters)
-            self.recorder = CanLogRecorder(self.spec, can_log) if can_log else None
+            if can_log:
+                self.recorder = CanLogRecorder(self.spec, can_log, bus=LockstepBus(self.spec.channel) if synchronous else None)
             # real time: the master sees its own (periodic) SYNCs, the time base of its periods; its bus
             # is opened first so that `virtual` queues the SYNC for it before it does for the drives
             self.master_bus = self._open(
@@ -58,19 +107,24 @@ class InProcessBus:
                 self.master_bus = wrap_master_bus(self.master_bus)
             if wrap_drive_bus is not None:
                 self.drive_bus = wrap_drive_bus(self.drive_bus)
-            self.drives = VirtualDrives(self.drive_bus, self.plant, self.config, scenario.measurement(), mode)
-            self.master = Cia402Master(self.master_bus, self.config, scenario.period_s, scenario.actuation, mode,
-                                       torque_limit_nm=scenario.torque_limit_nm,
-                                       diagnostics=self.drives.diagnostics if mode == "lockstep" else None,
-                                       bus_name=str(self.spec),
-                                       inline_drives=self.drives if inline else None)
-            self.drives.start_thread()
+            self.drives = self.protocol.virtual_drives(self.drive_bus, self.plant, self.config,
+                                                       scenario.measurement(), mode)
+            self.master: BusMaster = self.protocol.master(
+                self.master_bus, self.config, scenario.period_s, actuation=scenario.actuation, mode=mode,
+                torque_limit_nm=scenario.torque_limit_nm,
+                diagnostics=self.drives.diagnostics if mode == "lockstep" else None, bus_name=str(self.spec))
+            self.drive_thread = DriveThread(self.drives, self._buses[-1])
+            self.drive_thread.start()
         except BaseException:
             self.close()
             raise
 
+    def open_peer(self):
+        """Another bus on this setup's channel (tests: to listen or inject); the caller shuts it down."""
+        return LockstepBus(self.spec.channel) if self.synchronous else open_bus(self.spec)
+
     def _open(self, spec: BusSpec, **kwargs):
-        bus = open_bus(spec, **kwargs)
+        bus = LockstepBus(spec.channel) if self.synchronous else open_bus(spec, **kwargs)
         self._buses.append(bus)
         return bus
 
@@ -79,6 +133,8 @@ class InProcessBus:
             if self.master is not None:
                 self.master.close()
         finally:
+            if self.drive_thread is not None:
+                self.drive_thread.stop()
             if self.drives is not None:
                 self.drives.close()
             for bus in self._buses:
@@ -97,7 +153,7 @@ class InProcessBus:
 
 @contextmanager
 def virtual_bus_hardware(scenario: Scenario, drive_config: DriveConfig | str | Path | None = None,
-                         mode: Mode = "lockstep", can_log: str | Path | None = None) -> Iterator[Cia402Master]:
+                         mode: Mode = "lockstep", can_log: str | Path | None = None) -> Iterator[BusMaster]:
     """The bus master as a HardwareInterface, the virtual drives running around the plant FMU."""
     with InProcessBus(scenario, drive_config, mode, can_log) as setup:
         yield setup.master

@@ -79,7 +79,7 @@ def _scenario_and_config(args):
 
 # --- plant side ----------------------------------------------------------------------------------
 def drive_command(args: argparse.Namespace, stop: threading.Event | None = None) -> int:
-    from bridge.drive import VirtualDrives
+    from bridge.protocols import for_config
     from bridge.timing import freeze_collector, release_collector
     from plant_fmu.plant import PlantFmu
     from sofntsm.run import configure_plant
@@ -97,7 +97,7 @@ def drive_command(args: argparse.Namespace, stop: threading.Event | None = None)
     try:
         with PlantFmu() as plant:
             configure_plant(plant, scenario)
-            drives = VirtualDrives(bus, plant, config, scenario.measurement(), args.mode)
+            drives = for_config(config).virtual_drives(bus, plant, config, scenario.measurement(), args.mode)
             drives.boot()
             print(f"READY drives {', '.join(map(str, config.node_ids))} on {args.bus}", flush=True)
             if args.mode == "realtime":
@@ -144,7 +144,8 @@ def control_command(args: argparse.Namespace) -> int:
 
 def _control(args: argparse.Namespace, scenario, config, controller: str, traced: bool, background) -> int:
     from bridge.canlog import CanLogRecorder
-    from bridge.master import Cia402Master, DriveSetupError, format_report
+    from bridge.protocols import DriveSetupError, for_config
+    from sofntsm.bus_report import format_report
     from core.hardware import SafeStop
     from sofntsm.run import run_summary, run_with_hardware, timing_series, write_bus_json, write_run_dir
     from sofntsm.trace_writer import trace_extra_writer
@@ -157,7 +158,7 @@ def _control(args: argparse.Namespace, scenario, config, controller: str, traced
         return _fail("control", str(error), EXIT_BAD_INPUT)
     recorder = None
     try:
-        master = Cia402Master(bus, config, scenario.period_s, scenario.actuation, args.mode,
+        master = for_config(config).master(bus, config, scenario.period_s, actuation=scenario.actuation, mode=args.mode,
                               torque_limit_nm=scenario.torque_limit_nm, startup_timeout_s=args.startup_timeout,
                               bus_name=str(args.bus))
         recorder = CanLogRecorder(args.bus, args.can_log) if args.can_log else None

@@ -106,7 +106,7 @@ def _run(args: argparse.Namespace) -> int:
     for event in run.result.events:
         print(f"  t = {event.t_s:.3f} s: {event.text}")
     if run.bus_report:
-        from bridge.master import format_report
+        from sofntsm.bus_report import format_report
 
         print(format_report(run.bus_report))
     print(f"written: {out_dir}")
@@ -244,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         return _fail(args.command, "interrupted", EXIT_INTERRUPTED)
     except Exception as error:
-        from bridge.master import DriveSetupError  # here, not above: a direct run needs no python-can
+        from bridge.protocols import DriveSetupError  # here, not above: a direct run needs no python-can
 
         if isinstance(error, DriveSetupError):
             return _fail(args.command, str(error), EXIT_FAILURE)

@@ -35,7 +35,7 @@ class CompletedRun:
     metrics: RunMetrics | None  # None when the run stopped before two periods
     wall_time_s: float
     clamped_commands: int = 0
-    bus_report: dict | None = None  # bus runs: load, ignored frames, timing (bridge.master.Cia402Master.report)
+    bus_report: dict | None = None  # bus runs: load, ignored frames, timing (bridge.protocols.BusMaster.report)
     wall_series: dict | None = None  # real-time bus runs: {name: (wall time s, values)} for the trace
 
     @property

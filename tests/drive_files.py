@@ -10,7 +10,7 @@ ROOT = Path(__file__).parents[1]
 
 def drive_config(tmp_path: Path, **timing) -> Path:
     text = (ROOT / "bridge" / "drives" / "virtual_two_link.toml").read_text()
-    text = text.replace('eds = "../eds/', f'eds = "{ROOT}/bridge/eds/')
+    text = text.replace('eds = "../', f'eds = "{ROOT}/bridge/')
     for key, value in timing.items():
         lines = [line for line in text.splitlines() if line.startswith(f"{key} = ")]
         assert lines, key

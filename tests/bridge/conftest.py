@@ -10,7 +10,7 @@ import can
 import numpy as np
 import pytest
 
-from bridge.codec import Cia402Codec
+from bridge import protocols
 from bridge.drive_config import DriveConfig, load_drive_config
 from plant_fmu.plant import PlantFmu
 from core.hardware import DirectHardware
@@ -55,7 +55,7 @@ def run_direct(scenario: Scenario, config: DriveConfig | None, controller: str |
             limit = np.array(scenario.torque_limit_nm) if scenario.torque_limit_nm else None
             hardware = DirectHardware(plant, scenario.period_s, scenario.measurement(), limit, scenario.actuation)
         else:
-            codec = Cia402Codec(config.joints, scenario.torque_limit_nm)
+            codec = protocols.for_config(config).codec(config, scenario.torque_limit_nm)
             hardware = DirectHardware(plant, scenario.period_s, scenario.measurement(), None, scenario.actuation,
                                       codec=codec)
         result = run(scenario, hardware, controller=controller)

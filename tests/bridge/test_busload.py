@@ -8,7 +8,7 @@ import pytest
 
 from bridge.busload import BusLoadError, frame_bits
 from bridge.inprocess import InProcessBus
-from bridge.master import Cia402Master
+from bridge.cia402.master import Cia402Master
 from tests.bridge.conftest import run
 
 

@@ -8,8 +8,8 @@ import can
 import cantools
 import numpy as np
 
-from bridge.codec import Cia402Codec
-from bridge.dbc import SHIPPED_DBC, database_for
+from bridge.cia402.codec import Cia402Codec
+from bridge.cia402.dbc import SHIPPED_DBC, database_for
 from bridge.inprocess import InProcessBus
 from tests.bridge.conftest import run
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from bridge.cia402 import DriveStateMachine, State, state_from_statusword
+from bridge.cia402.profile import DriveStateMachine, State, state_from_statusword
 
 S = State
 SHUTDOWN, SWITCH_ON, ENABLE, DISABLE_VOLTAGE, QUICK_STOP, DISABLE_OPERATION = 0x06, 0x07, 0x0F, 0x00, 0x02, 0x07

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bridge.codec import Cia402Codec
+from bridge.cia402.codec import Cia402Codec
 from plant_fmu.plant import PlantFmu
 from core.hardware import DirectHardware
 from core.measurement import Identity

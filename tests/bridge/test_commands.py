@@ -105,7 +105,7 @@ def test_bad_drive_configuration_exits_2_naming_file_key_problem(bus, tmp_path, 
     from bridge.drive_config import DEFAULT_DRIVE_CONFIG
 
     bad.write_text(DEFAULT_DRIVE_CONFIG.read_text().replace("direction = -1", "direction = 0").replace(
-        'eds = "../eds/', f'eds = "{DEFAULT_DRIVE_CONFIG.parent.parent}/eds/'))
+        'eds = "../', f'eds = "{DEFAULT_DRIVE_CONFIG.parent.parent}/'))
     for command in ("control", "drive"):
         args = parse(command, "--bus", bus, "--drives", str(bad), str(SCENARIOS / "paper.toml"))
         assert args.handler(args) == EXIT_BAD_INPUT
@@ -117,7 +117,7 @@ def test_a_bus_load_the_bitrate_cannot_carry_exits_2(bus, tmp_path, capsys):
 
     slow = tmp_path / "drives.toml"
     slow.write_text(DEFAULT_DRIVE_CONFIG.read_text().replace("bitrate = 1_000_000", "bitrate = 250_000").replace(
-        'eds = "../eds/', f'eds = "{DEFAULT_DRIVE_CONFIG.parent.parent}/eds/'))
+        'eds = "../', f'eds = "{DEFAULT_DRIVE_CONFIG.parent.parent}/'))
     args = parse("control", "--bus", bus, "--drives", str(slow), str(SCENARIOS / "paper.toml"))
     assert args.handler(args) == EXIT_BAD_INPUT
     assert "282 % of 250 kbit/s, over the 100 % allowed" in capsys.readouterr().err
@@ -133,21 +133,23 @@ def test_safe_stop_before_the_first_period_exits_3_in_the_safe_state(bus, tmp_pa
     """Node 2's TPDO2 never comes: the very first read() stops the run (before run_loop's own
     handling starts); the drives still end disabled."""
     from bridge.bus import BusSpec, open_bus
-    from bridge.cia402 import State
-    from bridge.drive import VirtualDrives
+    from bridge.cia402.profile import State
+    from bridge.cia402.drive import VirtualDrives
+    from bridge.inprocess import DriveThread
     from bridge.drive_config import DEFAULT_DRIVE_CONFIG
     from plant_fmu.plant import PlantFmu
     from tests.bridge.conftest import LossyBus
 
     fast = tmp_path / "drives.toml"
     fast.write_text(DEFAULT_DRIVE_CONFIG.read_text().replace("tpdo_timeout_ms = 1000", "tpdo_timeout_ms = 100").replace(
-        'eds = "../eds/', f'eds = "{DEFAULT_DRIVE_CONFIG.parent.parent}/eds/'))
+        'eds = "../', f'eds = "{DEFAULT_DRIVE_CONFIG.parent.parent}/'))
     drive_bus = open_bus(BusSpec.parse(bus))
     with PlantFmu() as plant:
         plant.set_parameters(paper.plant_parameters)
         drives = VirtualDrives(LossyBus(drive_bus, lambda msg, n: msg.arbitration_id == 0x282), plant, config,
                                paper.measurement())
-        drives.start_thread()
+        thread = DriveThread(drives, drive_bus)
+        thread.start()
         try:
             args = parse("control", "--bus", bus, "--drives", str(fast), "--out", str(tmp_path / "run"),
                          str(SCENARIOS / "paper.toml"))
@@ -155,6 +157,7 @@ def test_safe_stop_before_the_first_period_exits_3_in_the_safe_state(bus, tmp_pa
             time.sleep(0.1)  # the drives' thread takes the safe-stop RPDOs
             states = drives.states()
         finally:
+            thread.stop()
             drives.close()
             drive_bus.shutdown()
     assert code == EXIT_SAFE_STOP

@@ -17,7 +17,7 @@ SHIPPED = DEFAULT_DRIVE_CONFIG.read_text()
 
 def write(tmp_path: Path, text: str) -> Path:
     path = tmp_path / "drives.toml"
-    path.write_text(text.replace('eds = "../eds/', f'eds = "{DEFAULT_DRIVE_CONFIG.parent.parent}/eds/'))
+    path.write_text(text.replace('eds = "../', f'eds = "{DEFAULT_DRIVE_CONFIG.parent.parent}/'))
     return path
 
 
@@ -49,7 +49,11 @@ def test_the_shipped_configuration_loads(config):
      "must be >= 1, got 0"),
     (edited("[bus]\n", "[bus]\nspeed = 3\n"), "bus.speed", "unknown key"),
     (edited("node_id = 1\n", ""), "joints[0].node_id", "missing"),
-    (edited('eds = "../eds/virtual_cia402_drive.eds"', 'eds = "../eds/nothing.eds"'), "eds", "no such file"),
+    (edited('virtual_cia402_drive.eds"', 'nothing.eds"'), "eds", "no such file"),
+    (edited('protocol = "cia402"', 'protocol = "canfd402"'), "protocol", "'canfd402' is not one of: cia402"),
+    (edited('protocol = "cia402"', ''), "protocol", "missing"),
+    (edited('[[joints]]\nname = "elbow"', '[[joints]]\nname = "shoulder"'), "joints[1].name",
+     "joint name 'shoulder' is used twice"),
 ])
 def test_bad_drive_configuration_names_file_key_and_problem(tmp_path, text, key, problem):
     path = write(tmp_path, text)

@@ -7,7 +7,7 @@ import dataclasses
 
 import numpy as np
 
-from bridge.codec import Cia402Codec
+from bridge.cia402.codec import Cia402Codec
 from bridge.inprocess import InProcessBus, virtual_bus_hardware
 from tests.bridge.conftest import assert_traces_identical, run, run_direct
 
@@ -37,7 +37,7 @@ def test_noise_and_next_period_actuation_are_identical_too(paper_noise, config):
     from the next SYNC on), with the drives in their own thread the whole run."""
     scenario = dataclasses.replace(paper_noise.with_duration(1.0), actuation="next_period")
     expected = run_direct(scenario, config)
-    with InProcessBus(scenario, config, inline=False) as setup:
+    with InProcessBus(scenario, config, synchronous=False) as setup:
         actual = run(scenario, setup.master)
     assert_traces_identical(expected, actual)
     assert not np.array_equal(actual.trace["q"], actual.trace["q_true"])  # the noise is there

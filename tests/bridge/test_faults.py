@@ -9,11 +9,12 @@ import can
 import numpy as np
 import pytest
 
-from bridge import cia402
+from bridge.cia402 import cob_ids
+from bridge.cia402 import profile as cia402
 from bridge.bus import BusSpec, open_bus
-from bridge.cia402 import State
+from bridge.cia402.profile import State
 from bridge.inprocess import InProcessBus
-from bridge.master import DriveSetupError
+from bridge.protocols import DriveSetupError
 from plant_fmu.plant import PlantError, PlantFmu
 from tests.bridge.conftest import LossyBus, run, with_timing
 
@@ -39,7 +40,6 @@ def test_missing_tpdo_stops_the_run_safely(paper, config):
         started = time.monotonic()
         result = run(scenario, setup.master)
         elapsed = time.monotonic() - started
-        setup.drives.pump()  # inline drives: take the safe-stop RPDOs now
         states, torque = setup.drives.states(), setup.drives.applied_torque_nm()
     assert result.safe_stop is not None
     assert "no TxPDO2_node2 (0x282) of joint 'elbow' (node 2) within 100 ms of SYNC" in result.safe_stop
@@ -62,7 +62,6 @@ def test_lost_heartbeat_stops_the_run_safely(paper, config):
 
         result = run(scenario, setup.master, on_step=on_step)
         stopped = time.monotonic()
-        setup.drives.pump()
         states = setup.drives.states()
     assert result.safe_stop is not None and "heartbeat of joint 'elbow' (node 2) lost" in result.safe_stop
     assert 100 < result.trace.length < scenario.n_steps
@@ -77,7 +76,6 @@ def test_drive_fault_from_missing_rpdos_stops_the_run_safely(paper, config):
     setup_config = with_timing(config, rpdo_missing_periods=3)
     with InProcessBus(scenario, setup_config, wrap_master_bus=lambda bus: LossyBus(bus, drop_after(0x202, 30))) as s:
         result = run(scenario, s.master)
-        s.drives.pump()
         faults, states, torque = s.drives.report.faults, s.drives.states(), s.drives.applied_torque_nm()
     # RPDO 30 missing at SYNC 31, 32, 33: node 2 faults at SYNC 33 and reports it in its TPDO
     assert result.trace.length == 33
@@ -93,8 +91,8 @@ def test_missing_sync_faults_the_drives(paper, config):
     every drive faults (EMCY 0x8100, zero torque); a master that comes back sees the fault."""
     scenario = paper.with_duration(1.0)
     setup_config = with_timing(config, lockstep_sync_timeout_ms=100)
-    with InProcessBus(scenario, setup_config, inline=False) as setup:
-        sniffer = open_bus(setup.spec)
+    with InProcessBus(scenario, setup_config, synchronous=False) as setup:
+        sniffer = setup.open_peer()
         try:
             master = setup.master
             master.start(0.0)
@@ -126,7 +124,6 @@ def test_start_resets_a_fault_and_runs_again(paper, config):
         master.read()
         for _ in range(3):  # SYNCs without RPDOs: the watchdog faults both drives
             master.bus.send(can.Message(arbitration_id=0x80, is_extended_id=False))
-            setup.drives.pump()
         assert setup.drives.states() == [State.FAULT, State.FAULT]
         result = run(scenario, master)  # start(): fault reset (bit 7), then the enable sequence
     assert result.safe_stop is None and result.trace.length == scenario.n_steps
@@ -150,12 +147,11 @@ def test_non_finite_torque_never_reaches_the_wire(paper, config):
 
     scenario = paper.with_duration(0.2)
     with InProcessBus(scenario, config) as setup:
-        sniffer = open_bus(setup.spec)
+        sniffer = setup.open_peer()
         try:
             reference = GridReference(scenario.reference, 0.0, scenario.period_s, scenario.n_steps)
             controller = NanAfter(make_controller(scenario, "sofntsm", reference), 10)
             result = run_loop(controller, setup.master, reference, scenario.period_s, scenario.n_steps)
-            setup.drives.pump()
             states = setup.drives.states()
             rpdos = [(msg.arbitration_id, int.from_bytes(msg.data[:2], "little"),
                       int.from_bytes(msg.data[2:4], "little", signed=True))
@@ -191,7 +187,7 @@ def test_plant_failure_faults_every_drive(paper, config):
 
 
 def test_no_drive_on_the_bus_fails_start_up_clearly(paper, config):
-    from bridge.master import Cia402Master
+    from bridge.cia402.master import Cia402Master
 
     bus = open_bus(BusSpec("virtual", f"empty-{uuid.uuid4().hex}"))
     try:
@@ -209,7 +205,7 @@ def test_rated_torque_mismatch_fails_start_up_clearly(paper, config):
     joints = (dataclasses.replace(config.joints[0], rated_torque_mnm=2000), config.joints[1])
     master_config = dataclasses.replace(config, joints=joints)
     with InProcessBus(paper, config) as setup:
-        from bridge.master import Cia402Master
+        from bridge.cia402.master import Cia402Master
 
         master = Cia402Master(setup.master_bus, master_config, paper.period_s)
         with pytest.raises(DriveSetupError, match="rated torque 0x6076 is 3000 mN m, the drive configuration"):
@@ -224,7 +220,7 @@ def test_a_drive_leaving_operational_is_seen_in_its_heartbeat(paper, config):
     scenario = paper.with_duration(5.0)
     setup_config = with_timing(config, heartbeat_producer_ms=20, heartbeat_timeout_ms=250, tpdo_timeout_ms=3000)
     with InProcessBus(scenario, setup_config) as setup:
-        injector = open_bus(setup.spec)
+        injector = setup.open_peer()
         try:
             sent = {}
 

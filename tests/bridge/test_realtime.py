@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from bridge.inprocess import InProcessBus
-from bridge.master import Cia402Master
+from bridge.cia402.master import Cia402Master
 from tests.bridge.conftest import LossyBus, run, with_timing
 from tests.bridge.test_faults import SAFE, drop_after
 
@@ -37,9 +37,9 @@ def test_real_time_run_reports_its_timing(paper, config):
     assert np.all(np.diff(t) > 0) and np.allclose(np.round(t / 1e-3) * 1e-3, t)
 
 
-def test_inline_drives_need_lockstep(paper, config):
-    with pytest.raises(ValueError, match="inline drives need lockstep"):
-        Cia402Master(None, config, paper.period_s, mode="realtime", inline_drives=object())
+def test_the_synchronous_bus_needs_lockstep(paper, config):
+    with pytest.raises(ValueError, match="the synchronous bus is for lockstep"):
+        InProcessBus(paper, config, mode="realtime", synchronous=True)
 
 
 def test_real_time_missing_tpdo_stops_the_run_safely(paper, config):

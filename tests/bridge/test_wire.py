@@ -52,7 +52,7 @@ def test_garbage_is_counted_and_changes_nothing(paper, config):
     with InProcessBus(scenario, config) as clean:
         expected = run(scenario, clean.master)
     with InProcessBus(scenario, config) as setup:
-        injector = open_bus(setup.spec)
+        injector = setup.open_peer()
         try:
             def on_step(k):
                 if k == 5:
@@ -74,7 +74,7 @@ def test_random_frames_never_crash_either_side(paper, config):
     scenario = paper.with_duration(0.3)
     rng = random.Random(402)
     with InProcessBus(scenario, config) as setup:
-        injector = open_bus(setup.spec)
+        injector = setup.open_peer()
         try:
             def on_step(k):
                 for _ in range(3):

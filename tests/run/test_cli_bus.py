@@ -71,7 +71,7 @@ def test_real_time_run_records_its_timing_on_the_wall_clock(tmp_path):
 def test_a_bad_drive_configuration_is_one_line_and_exit_2(tmp_path):
     drives = tmp_path / "drives.toml"
     drives.write_text(DRIVES.read_text().replace("node_id = 1\n", "node_id = 200\n")
-                      .replace('eds = "../eds/', f'eds = "{ROOT}/bridge/eds/'))
+                      .replace('eds = "../', f'eds = "{ROOT}/bridge/'))
     result = sofntsm("run", str(PAPER), "--duration", "0.1", "--drives", str(drives), "--out", str(tmp_path / "x"))
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()

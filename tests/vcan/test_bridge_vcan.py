@@ -111,7 +111,7 @@ def lockstep_run(tmp_path_factory):
 
 
 def direct_trace(duration_s: float):
-    from bridge.codec import Cia402Codec
+    from bridge.cia402.codec import Cia402Codec
     from bridge.drive_config import load_drive_config
     from plant_fmu.plant import PlantFmu
     from core.hardware import DirectHardware
@@ -144,7 +144,7 @@ def test_the_can_log_of_the_run_decodes_with_the_dbc(lockstep_run):
     tmp_path, (code, out, err), _ = lockstep_run
     assert code == 0, out + err
     trace = read_trace(tmp_path / "run" / "trace.csv")
-    db = cantools.database.load_file(ROOT / "bridge" / "dbc" / "virtual_two_link_cst.dbc")
+    db = cantools.database.load_file(ROOT / "bridge" / "cia402" / "data" / "virtual_two_link_cst.dbc")
     ids = {m.frame_id for m in db.messages}
     decoded: dict[str, list[dict]] = {}
     for msg in can.LogReader(str(tmp_path / "can.log")):

@@ -26,14 +26,17 @@ import numpy as np
 from canopen.network import MessageListener
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
-from bridge import cia402
-from bridge.busload import CycleLoad, check_bus_load, cia402_cycle_lengths, cycle_load, frame_bits
-from bridge.cia402 import State, is_operation_enabled, state_from_statusword
-from bridge.codec import Cia402Codec
-from bridge.drive_config import DriveConfig
-from bridge.pdo import PdoLayout
+from bridge.busload import CycleLoad, check_bus_load, cycle_load, frame_bits
+from bridge.cia402 import cob_ids
+from bridge.cia402 import profile as cia402
+from bridge.cia402.codec import Cia402Codec
+from bridge.cia402.cob_ids import count_unhandled
+from bridge.cia402.config import Cia402Config as DriveConfig
+from bridge.cia402.pdo import PdoLayout, cycle_frame_lengths
+from bridge.cia402.profile import State, is_operation_enabled, state_from_statusword
+from bridge.protocols import DriveSetupError
 from bridge.timing import MODES, CycleTimes, Mode, freeze_collector, percentiles_us, period_us, release_collector
-from bridge.wire import WireCounters, count_unhandled, is_unsupported
+from bridge.wire import WireCounters, is_unsupported
 from core.hardware import JointSample, SafeStop, check_torque
 
 _FRAME_BITS = [frame_bits(n) for n in range(9)]
@@ -42,21 +45,15 @@ _EMCY_TEXT = {cia402.EMCY_RPDO_TIMEOUT: "RPDO timeout", cia402.EMCY_COMMUNICATIO
 _NMT_OPERATIONAL = 5
 
 
-class DriveSetupError(RuntimeError):
-    """Bringing the drives up failed; the message names the joint, its node and the problem."""
-
-
 class Cia402Master:
     """HardwareInterface over a CAN bus. One instance per bus; start() may be called again after stop().
 
     diagnostics: where the plant side's true state comes from when it is in this process (the
-    virtual drives), for traces; None: no diagnostics, as with real drives.
-    inline_drives (lockstep, in-process only): virtual drives whose pump() this thread runs after
-    sending each period's frames, instead of their own thread (bridge.drive.VirtualDrives)."""
+    virtual drives), for traces; None: no diagnostics, as with real drives."""
 
     def __init__(self, bus: can.BusABC, config: DriveConfig, period_s: float, actuation: str = "immediate",
                  mode: Mode = "lockstep", torque_limit_nm=(), diagnostics: Callable[[], dict] | None = None,
-                 startup_timeout_s: float = 10.0, bus_name: str = "", inline_drives=None):
+                 startup_timeout_s: float = 10.0, bus_name: str = ""):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
         if actuation not in cia402.RPDO_TRANSMISSION:
@@ -72,31 +69,22 @@ class Cia402Master:
             node = self.network.add_node(joint.node_id, canopen.import_od(str(config.eds_path), joint.node_id))
             node.sdo.RESPONSE_TIMEOUT = config.timing.sdo_timeout_ms / 1e3
             self.nodes.append(node)
-        self.cycle_load: CycleLoad = cycle_load(
-            cia402_cycle_lengths(self.n_joints, self._pdo_lengths(cia402.TPDO_LAYOUT),
-                                 self._pdo_lengths(cia402.RPDO_LAYOUT)), period_s, config.bitrate)
+        self.cycle_load: CycleLoad = cycle_load(cycle_frame_lengths(config), period_s, config.bitrate)
         check_bus_load(self.cycle_load, config.max_bus_load_percent, f"{config.path}")
         self._diagnostics = diagnostics
-        if inline_drives is not None and mode != "lockstep":
-            raise ValueError("inline drives need lockstep: in real time the drives run on their own")
-        self._inline = inline_drives
         self.startup_timeout_s = startup_timeout_s
         self._heartbeat_state = [None] * self.n_joints  # NMT state in the last heartbeat
         self._reported_operational = [False] * self.n_joints  # since the NMT start of this run
         for j, node in enumerate(self.nodes):
             node.nmt.add_heartbeat_callback(lambda state, j=j: self._on_heartbeat(j, state))
-        self._sync_msg = can.Message(arbitration_id=cia402.SYNC_ID, is_extended_id=False)
+        self._sync_msg = can.Message(arbitration_id=cob_ids.SYNC_ID, is_extended_id=False)
         self._sync_msg.data = b""  # bytes, not the bytearray Message makes: cheaper to copy on `virtual`
-        self._rpdo_msgs = [can.Message(arbitration_id=node.id + cia402.RPDO_BASE[1], data=bytes(4),
+        self._rpdo_msgs = [can.Message(arbitration_id=node.id + cob_ids.RPDO_BASE[1], data=bytes(4),
                                        is_extended_id=False) for node in self.nodes]
         self._started = False
         self._stopped = True
         self._sync_task = None
         self._reset_run_state(0.0)
-
-    def _pdo_lengths(self, layout: dict) -> tuple[int, ...]:
-        od = self.nodes[0].object_dictionary
-        return tuple(sum(len(od[index]) for index in objects) // 8 for objects in layout.values())
 
     def _reset_run_state(self, t0: float) -> None:
         self._t0, self._k = t0, 0
@@ -152,8 +140,6 @@ class Cia402Master:
         self._cyclic_start = time.monotonic()
         self._hb_reference = time.time()
         self._hb_checked = 0.0
-        if self._inline is not None:
-            self._inline.enter_inline()
         if self.mode == "realtime":
             # the first TPDOs get half a second (the SYNC task and the drives start up)
             first = time.monotonic() + max(0.0, 0.5 - self.config.timing.tpdo_missing_periods * self.period_s)
@@ -199,8 +185,8 @@ class Cia402Master:
         if cia402.SIMULATION_START_TIME in node.object_dictionary:
             sdo[cia402.SIMULATION_START_TIME].raw = float(t0)
         for maps, layout, base, transmission in (
-                (node.tpdo, cia402.TPDO_LAYOUT, cia402.TPDO_BASE, lambda n: cia402.TPDO_TRANSMISSION_EVERY_SYNC),
-                (node.rpdo, cia402.RPDO_LAYOUT, cia402.RPDO_BASE, lambda n: cia402.RPDO_TRANSMISSION[self.actuation])):
+                (node.tpdo, cia402.TPDO_LAYOUT, cob_ids.TPDO_BASE, lambda n: cia402.TPDO_TRANSMISSION_EVERY_SYNC),
+                (node.rpdo, cia402.RPDO_LAYOUT, cob_ids.RPDO_BASE, lambda n: cia402.RPDO_TRANSMISSION[self.actuation])):
             for number, objects in layout.items():
                 pdo_map = maps[number]
                 pdo_map.clear()
@@ -251,10 +237,10 @@ class Cia402Master:
             layout = PdoLayout(node.rpdo[1])
             self._rpdo_layouts.append((layout, layout.position(cia402.CONTROLWORD), layout.position(cia402.TARGET_TORQUE)))
             self._rpdo_msgs[j].arbitration_id = layout.cob_id
-        self._heartbeat_ids = {cia402.HEARTBEAT_BASE + node.id for node in self.nodes}
-        self._emcy_ids = {cia402.EMCY_BASE + node.id for node in self.nodes}
-        self._own_ids = frozenset({cia402.NMT_ID, cia402.SYNC_ID} | {layout.cob_id for layout, _, _ in self._rpdo_layouts}
-                                  | {cia402.SDO_RX_BASE + node.id for node in self.nodes})
+        self._heartbeat_ids = {cob_ids.HEARTBEAT_BASE + node.id for node in self.nodes}
+        self._emcy_ids = {cob_ids.EMCY_BASE + node.id for node in self.nodes}
+        self._own_ids = frozenset({cob_ids.NMT_ID, cob_ids.SYNC_ID} | {layout.cob_id for layout, _, _ in self._rpdo_layouts}
+                                  | {cob_ids.SDO_RX_BASE + node.id for node in self.nodes})
         self._node_ids = {node.id for node in self.nodes}
         self._expected = frozenset(self._tpdo_table)
 
@@ -303,8 +289,6 @@ class Cia402Master:
 
     def _collect_lockstep(self) -> None:
         """Frames until every joint's TPDOs of this SYNC are in, within tpdo_timeout_ms (wall clock)."""
-        if self._inline is not None:
-            self._inline.pump()
         pending = set(self._expected)
         timeout_s = self.config.timing.tpdo_timeout_ms / 1e3
         deadline = time.monotonic() + timeout_s
@@ -359,7 +343,7 @@ class Cia402Master:
             self._frames += 1
             self._bits += _FRAME_BITS[msg.dlc]
             cob = msg.arbitration_id
-            if cob == cia402.SYNC_ID and not is_unsupported(msg) and msg.dlc <= 1:
+            if cob == cob_ids.SYNC_ID and not is_unsupported(msg) and msg.dlc <= 1:
                 self._sync_index += 1
                 self._sync_time = msg.timestamp
                 self.times.sync_seen.append(msg.timestamp)
@@ -505,7 +489,7 @@ class Cia402Master:
             layout = PdoLayout(node.rpdo[1]) if node.rpdo[1].cob_id else None
             if layout is None:
                 data = bytes([cia402.CW_DISABLE_OPERATION, 0, 0, 0])  # the predefined RPDO1 layout
-                cob = cia402.RPDO_BASE[1] + node.id
+                cob = cob_ids.RPDO_BASE[1] + node.id
             else:
                 values = [0] * len(layout.objects)
                 values[layout.position(cia402.CONTROLWORD)] = cia402.CW_DISABLE_OPERATION
@@ -521,9 +505,6 @@ class Cia402Master:
             return
         self._stopped = True
         self._send_safe_rpdos()
-        if self._inline is not None:
-            self._inline.pump()
-            self._inline.leave_inline()
         if self._sync_task is not None:
             self.network.sync.stop()
             self._sync_task = None
@@ -573,23 +554,3 @@ class Cia402Master:
                              "wall_clock_s": wall, "real_time_factor": periods * self.period_s / wall}
         return out
 
-
-def format_report(report: dict) -> str:
-    """The report as a few human-readable lines."""
-    lines = [f"bus {report['bus']}, {report['mode']}, actuation {report['actuation']}, {report['periods']} periods"]
-    c, m = report["configured_load"], report["measured_load"]
-    lines.append(f"  bus load: configured {c['frames_per_s']:.0f} frames/s = {c['percent_worst_case']:.1f} % of "
-                 f"{c['bitrate'] / 1e3:g} kbit/s (worst-case stuffing); measured {m['frames_per_s']:.0f} frames "
-                 f"per {m['per']} = {m['percent_worst_case']:.1f} %")
-    ignored = {k: v for k, v in report["ignored_frames"].items() if v}
-    lines.append(f"  ignored frames: {ignored or 'none'}")
-    timing = report["timing"]
-    for name, stats in timing.items():
-        if isinstance(stats, dict) and stats:
-            lines.append(f"  {name.replace('_', ' ')}: p50 {stats['p50_us']:.0f} us, p99 {stats['p99_us']:.0f} us, "
-                         f"max {stats['max_us']:.0f} us")
-    if "deadline_misses" in timing:
-        lines.append(f"  deadline misses: {timing['deadline_misses']}")
-    if "real_time_factor" in timing:
-        lines.append(f"  {timing['real_time_factor']:.1f}x real time ({timing['wall_clock_s']:.2f} s wall clock)")
-    return "\n".join(lines)

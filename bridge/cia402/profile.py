@@ -9,7 +9,7 @@ from __future__ import annotations
 import enum
 from pathlib import Path
 
-EDS_PATH = Path(__file__).parent / "eds" / "virtual_cia402_drive.eds"
+EDS_PATH = Path(__file__).parent / "data" / "virtual_cia402_drive.eds"
 
 # --- object dictionary (CiA 301 communication objects, CiA 402 profile objects) ----------------
 CYCLE_PERIOD = 0x1006  # UNSIGNED32, us
@@ -39,16 +39,6 @@ TPDO_TRANSMISSION_EVERY_SYNC = 1
 # (the torque acts from t_k+1), asynchronous ones at once (the torque acts over [t_k, t_k+1]).
 RPDO_TRANSMISSION = {"next_period": 1, "immediate": 255}
 ACTUATION_BY_RPDO_TRANSMISSION = {1: "next_period", 255: "immediate"}
-
-# --- CiA 301 function codes (COB-ID = function code + node id) ----------------------------------
-NMT_ID = 0x000
-SYNC_ID = 0x080
-EMCY_BASE = 0x080
-TPDO_BASE = {1: 0x180, 2: 0x280, 3: 0x380, 4: 0x480}
-RPDO_BASE = {1: 0x200, 2: 0x300, 3: 0x400, 4: 0x500}
-SDO_TX_BASE = 0x580  # server -> client
-SDO_RX_BASE = 0x600  # client -> server
-HEARTBEAT_BASE = 0x700
 
 # --- EMCY error codes (CiA 301) ----------------------------------------------------------------
 EMCY_COMMUNICATION = 0x8100  # "communication - generic": here, SYNC lost

@@ -10,8 +10,8 @@ master's periodic SYNC paces it, so the FMU advances in real time.
 
 canopen does NMT, SDO (server), the heartbeat producer, EMCY and reads the PDO maps the master
 configured; the per-SYNC PDO frames are packed with bridge.pdo layouts from those maps. Frames are
-read by poll() in the caller's thread (a thread of its own in-process, the main thread of
-`sofntsm drive`): no Notifier thread in between.
+read by poll() in the caller's thread (the main thread of `sofntsm drive`, a thread of bridge.inprocess),
+or handed to handle() by a synchronous bus (bridge.lockstep): no Notifier thread in between.
 
 Safety: a drive produces torque only in OPERATION ENABLED. The watchdog faults it (statusword
 fault bit, EMCY, zero torque from then on) when its RPDO is missing at rpdo_missing_periods SYNCs
@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import logging
 import struct
-import threading
 import time
 from dataclasses import dataclass, field
 
@@ -33,13 +32,15 @@ import numpy as np
 from canopen.nmt import COMMAND_TO_STATE
 from canopen.sdo import SdoAbortedError
 
-from bridge import cia402
-from bridge.cia402 import DriveStateMachine, State
-from bridge.codec import Cia402Codec
-from bridge.drive_config import DriveConfig
-from bridge.pdo import PdoLayout, PdoLayoutError
+from bridge.cia402 import cob_ids
+from bridge.cia402 import profile as cia402
+from bridge.cia402.codec import Cia402Codec
+from bridge.cia402.cob_ids import count_unhandled
+from bridge.cia402.config import Cia402Config as DriveConfig
+from bridge.cia402.pdo import PdoLayout, PdoLayoutError
+from bridge.cia402.profile import DriveStateMachine, State
 from bridge.timing import Mode
-from bridge.wire import WireCounters, count_unhandled, is_unsupported
+from bridge.wire import WireCounters, is_unsupported
 from plant_fmu.plant import PlantError, PlantFmu, PlantState
 from core.measurement import MeasurementStage
 
@@ -127,13 +128,8 @@ class VirtualDrives:
         self._handlers: dict[int, callable] = {}
         self._own_ids: frozenset[int] = frozenset()
         self._was_operational = False
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
-        self._poll_lock = threading.Lock()
         self._sync_armed = False
         self._sync_timeout_s = config.timing.lockstep_sync_timeout_ms / 1e3
-        self._resume = threading.Event()
-        self._inline = False
         self._rebuild_tables()
 
     # --- life cycle ------------------------------------------------------------------------------
@@ -143,59 +139,7 @@ class VirtualDrives:
             jt.node.nmt.send_command(0x81)  # -> INITIALISING: sends the boot-up frame
             jt.node.nmt.send_command(0x80)  # -> PRE-OPERATIONAL: starts the heartbeat producer
 
-    def serve(self, stop: threading.Event | None = None, idle_timeout_s: float | None = None) -> None:
-        """Handle frames until stop is set (or, with idle_timeout_s, that long without a frame)."""
-        stop = stop or self._stop
-        last = time.monotonic()
-        while not stop.is_set():
-            if self.poll(0.05):
-                last = time.monotonic()
-            elif idle_timeout_s is not None and time.monotonic() - last > idle_timeout_s:
-                return
-
-    def start_thread(self) -> threading.Thread:
-        """Boot and serve in a thread of this process (in-process setups)."""
-        self.boot()
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._thread_loop, name="virtual-drives", daemon=True)
-        self._thread.start()
-        return self._thread
-
-    def _thread_loop(self) -> None:
-        while not self._stop.is_set():
-            with self._poll_lock:
-                if not self._inline:
-                    self.poll(0.005)
-                    continue
-            self._resume.wait(0.1)
-            self._resume.clear()
-
-    # In-process lockstep: the drives only ever answer what the master just sent, so the master's
-    # thread can run them itself between its sends and its receives (pump), sparing two thread
-    # hand-overs per period; the thread serves everything else (start-up SDO, after the safe stop).
-    def enter_inline(self) -> None:
-        self._inline = True
-        with self._poll_lock:  # the thread is out of poll() and will not poll again until resumed
-            pass
-
-    def pump(self) -> None:
-        """Handle every frame already queued, without waiting (inline mode)."""
-        while self.poll(0.0):
-            pass
-
-    def leave_inline(self) -> None:
-        self._inline = False
-        self._resume.set()
-
-    def stop_thread(self, timeout_s: float = 5.0) -> None:
-        self._stop.set()
-        self._resume.set()
-        if self._thread is not None:
-            self._thread.join(timeout_s)
-            self._thread = None
-
     def close(self) -> None:
-        self.stop_thread()
         for jt in self.joints:
             jt.node.nmt.stop_heartbeat()
 
@@ -211,13 +155,17 @@ class VirtualDrives:
             timeout_s = max(0.0, min(timeout_s, self._last_sync + self._sync_timeout_s - time.monotonic()))
         msg = self.bus.recv(timeout_s)
         if msg is not None:
-            self._handle(msg)
-        # (a SYNC just handled has moved _last_sync)
-        if self._sync_armed and time.monotonic() >= self._last_sync + self._sync_timeout_s:
-            self._sync_lost()
+            self.handle(msg)
+        self.check_watchdogs()  # (a SYNC just handled has moved _last_sync)
         return msg is not None
 
-    def _handle(self, msg: can.Message) -> None:
+    def check_watchdogs(self) -> None:
+        """The SYNC watchdog: drives with torque enabled fault when SYNC stays away too long."""
+        if self._sync_armed and time.monotonic() >= self._last_sync + self._sync_timeout_s:
+            self._sync_lost()
+
+    def handle(self, msg: can.Message) -> None:
+        """One frame (from poll(), or from a synchronous bus in the sender's thread)."""
         if is_unsupported(msg):
             self.report.wire.unsupported_frame += 1
             return
@@ -236,15 +184,15 @@ class VirtualDrives:
             log.debug("frame 0x%X %s refused: %s", msg.arbitration_id, msg.data.hex(), error)
 
     def _rebuild_tables(self) -> None:
-        handlers = {cia402.SYNC_ID: self._on_sync, cia402.NMT_ID: self._on_nmt}
+        handlers = {cob_ids.SYNC_ID: self._on_sync, cob_ids.NMT_ID: self._on_nmt}
         own = set()
         for jt in self.joints:
             n = jt.node.id
-            handlers[cia402.SDO_RX_BASE + n] = self._on_sdo_request
-            own.update((cia402.SDO_TX_BASE + n, cia402.HEARTBEAT_BASE + n, cia402.EMCY_BASE + n))
-            own.update(base + n for base in cia402.TPDO_BASE.values())
+            handlers[cob_ids.SDO_RX_BASE + n] = self._on_sdo_request
+            own.update((cob_ids.SDO_TX_BASE + n, cob_ids.HEARTBEAT_BASE + n, cob_ids.EMCY_BASE + n))
+            own.update(base + n for base in cob_ids.TPDO_BASE.values())
             own.update(layout.cob_id for layout, _, _ in jt.tpdos)
-            for base in cia402.RPDO_BASE.values():  # PDOs outside OPERATIONAL: not processed (CiA 301)
+            for base in cob_ids.RPDO_BASE.values():  # PDOs outside OPERATIONAL: not processed (CiA 301)
                 handlers.setdefault(base + n, self._drop)
             if jt.rpdo is not None and jt.node.nmt.state == "OPERATIONAL":
                 handlers[jt.rpdo.cob_id] = lambda msg, jt=jt: self._on_rpdo(jt, msg)

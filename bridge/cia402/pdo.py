@@ -57,3 +57,21 @@ class PdoLayout:
             return self.objects.index((index, subindex))
         except ValueError:
             raise PdoLayoutError(f"{self.name} does not map 0x{index:04X}:{subindex:02X}") from None
+
+
+def mapped_length(od, objects) -> int:
+    """Data bytes of a PDO mapping these objects (indices into the object dictionary od)."""
+    return sum(len(od[index]) for index in objects) // 8
+
+
+def cycle_frame_lengths(config) -> list[int]:
+    """Data lengths of one CST cycle: SYNC (0 bytes), then per joint its TPDOs and RPDOs as the
+    master maps them (profile.TPDO_LAYOUT, RPDO_LAYOUT), sized from the configured EDS."""
+    import canopen
+
+    from bridge.cia402 import profile
+
+    od = canopen.import_od(str(config.eds_path), config.joints[0].node_id)
+    per_joint = [mapped_length(od, objects) for layout in (profile.TPDO_LAYOUT, profile.RPDO_LAYOUT)
+                 for objects in layout.values()]
+    return [0] + per_joint * len(config.joints)

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from bridge.drive_config import JointDrive
+from bridge.cia402.config import JointDrive
 
 INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
 INT16_MIN, INT16_MAX = -(2**15), 2**15 - 1

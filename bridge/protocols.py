@@ -1,0 +1,127 @@
+"""Drive protocols as plug-ins: one registry from the drive file's `protocol = "NAME"` to a package.
+
+A protocol is a module (usually a package, e.g. bridge/cia402/) holding a `PROTOCOL` object that
+implements DriveProtocol below: it reads its part of the drive file, quantizes (its codec), makes
+the bus master (the controller side's HardwareInterface) and the virtual drives around a PlantFmu
+(the plant side), says which frames one cycle puts on the bus (for the load check) and describes
+them as a DBC. The generic bridge (bus, timing, busload, wire, canlog, inprocess, drive_config)
+knows no protocol: adding one is a folder and one `register()` (or one line in _BUILT_IN).
+
+Modules are imported when their protocol is first asked for, so that naming a protocol costs
+nothing until a bus is used (the CLI imports this module on every start)."""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Protocol
+
+if TYPE_CHECKING:
+    import can
+    from cantools.database.can import Database
+
+    from bridge.drive_config import DriveConfig
+    from bridge.timing import CycleTimes, Mode
+    from core.hardware import WireCodec
+    from core.measurement import MeasurementStage
+    from core.spec import SpecReader
+    from plant_fmu.plant import PlantFmu
+
+# protocol name -> module path (holding PROTOCOL)
+_BUILT_IN = {"cia402": "bridge.cia402"}
+_registry: dict[str, str] = dict(_BUILT_IN)
+
+
+class DriveSetupError(RuntimeError):
+    """Bringing the drives up failed; the message names the joint, its node and the problem."""
+
+
+class UnknownProtocolError(LookupError):
+    """A protocol name no module is registered for."""
+
+
+class BusMaster(Protocol):
+    """The controller side over one bus: a core.hardware.HardwareInterface (n_joints, start, read,
+    write, diagnostics, stop) that also reports its bus traffic."""
+
+    times: CycleTimes  # real time: the wall-clock times of each period (bridge.timing)
+
+    def report(self) -> dict:
+        """Bus load, ignored frames and timing of the run so far (formatted by sofntsm.bus_report)."""
+
+    def close(self) -> None:
+        """stop(), then end the session with the drives."""
+
+
+class VirtualDrives(Protocol):
+    """The plant side: virtual drives of all joints around one PlantFmu, on one bus."""
+
+    report: object  # what the drives counted (frames, faults, ...), as the protocol defines it
+    all_released: bool  # the master has opened and ended its session
+
+    def boot(self) -> None:
+        """Power-on: whatever the drives send before a master talks to them."""
+
+    def poll(self, timeout_s: float) -> bool:
+        """Handle at most one frame from the bus, waiting up to timeout_s; run the watchdogs."""
+
+    def handle(self, msg: can.Message) -> None:
+        """Handle one frame (a synchronous bus calls this in the sender's thread)."""
+
+    def check_watchdogs(self) -> None:
+        """The time-outs that fire without a frame (e.g. a SYNC gone missing)."""
+
+    def diagnostics(self) -> dict:
+        """The plant's true state at the last sampling instant (DirectHardware.diagnostics' keys)."""
+
+    def close(self) -> None: ...
+
+
+class DriveProtocol(Protocol):
+    name: str
+    config_keys: tuple[str, ...]  # top-level drive-file keys of the protocol's own part
+    joint_keys: tuple[str, ...]  # keys of a [[joints]] entry besides `name`
+
+    def read_config(self, common: dict, root: SpecReader, joints: Sequence[tuple[str, SpecReader]]) -> DriveConfig:
+        """The drive file's protocol part (SpecError naming the key): a DriveConfig (or subclass) with
+        the generic fields `common` holds and the protocol's own."""
+
+    def codec(self, config: DriveConfig, torque_limit_nm: Sequence[float] = ()) -> WireCodec:
+        """The quantization the bus applies, for the direct loop to apply the same."""
+
+    def master(self, bus: can.BusABC, config: DriveConfig, period_s: float, *, actuation: str, mode: Mode,
+               torque_limit_nm: Sequence[float] = (), diagnostics: Callable[[], dict] | None = None,
+               startup_timeout_s: float = 10.0, bus_name: str = "") -> BusMaster: ...
+
+    def virtual_drives(self, bus: can.BusABC, plant: PlantFmu, config: DriveConfig, measurement: MeasurementStage,
+                       mode: Mode) -> VirtualDrives: ...
+
+    def cycle_frame_lengths(self, config: DriveConfig) -> list[int]:
+        """Data bytes of each frame one control period puts on the bus (bridge.busload)."""
+
+    def database(self, config: DriveConfig) -> Database:
+        """A cantools database of the setup's frames (python -m bridge.dbc writes it as a DBC)."""
+
+
+def register(name: str, module_path: str) -> None:
+    """Make `protocol = "name"` in a drive file select module_path's PROTOCOL (imported on first use)."""
+    _registry[name] = module_path
+
+
+def names() -> list[str]:
+    return sorted(_registry)
+
+
+def get(name: str) -> DriveProtocol:
+    try:
+        module_path = _registry[name]
+    except KeyError:
+        raise UnknownProtocolError(f"unknown drive protocol {name!r} (known: {', '.join(names())})") from None
+    protocol = importlib.import_module(module_path).PROTOCOL
+    if protocol.name != name:
+        raise UnknownProtocolError(f"module {module_path} holds protocol {protocol.name!r}, registered as {name!r}")
+    return protocol
+
+
+def for_config(config: DriveConfig) -> DriveProtocol:
+    return get(config.protocol)

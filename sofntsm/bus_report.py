@@ -1,0 +1,24 @@
+"""A bus run's report (the dict a bus master's report() gives) as a few human-readable lines."""
+
+from __future__ import annotations
+
+
+def format_report(report: dict) -> str:
+    """The report as a few human-readable lines."""
+    lines = [f"bus {report['bus']}, {report['mode']}, actuation {report['actuation']}, {report['periods']} periods"]
+    c, m = report["configured_load"], report["measured_load"]
+    lines.append(f"  bus load: configured {c['frames_per_s']:.0f} frames/s = {c['percent_worst_case']:.1f} % of "
+                 f"{c['bitrate'] / 1e3:g} kbit/s (worst-case stuffing); measured {m['frames_per_s']:.0f} frames "
+                 f"per {m['per']} = {m['percent_worst_case']:.1f} %")
+    ignored = {k: v for k, v in report["ignored_frames"].items() if v}
+    lines.append(f"  ignored frames: {ignored or 'none'}")
+    timing = report["timing"]
+    for name, stats in timing.items():
+        if isinstance(stats, dict) and stats:
+            lines.append(f"  {name.replace('_', ' ')}: p50 {stats['p50_us']:.0f} us, p99 {stats['p99_us']:.0f} us, "
+                         f"max {stats['max_us']:.0f} us")
+    if "deadline_misses" in timing:
+        lines.append(f"  deadline misses: {timing['deadline_misses']}")
+    if "real_time_factor" in timing:
+        lines.append(f"  {timing['real_time_factor']:.1f}x real time ({timing['wall_clock_s']:.2f} s wall clock)")
+    return "\n".join(lines)
