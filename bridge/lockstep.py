@@ -42,17 +42,19 @@ class LockstepBus(can.BusABC):
         if self._is_shutdown:
             raise can.CanOperationError(f"{self.channel_info} is shut down")
         now = time.time()
-        for peer in self._peers:
+        receivers = []
+        for peer in self._peers:  # queued first: a listener sees the frame before the answers to it
             if peer is not self:
-                peer._deliver(msg, now)
+                if peer._receiver is None:
+                    peer._enqueue(msg, now)
+                else:
+                    receivers.append(peer)
+        for peer in receivers:
+            msg.timestamp = now
+            with peer._receiver_lock:
+                peer._receiver(msg)
 
-    def _deliver(self, msg: can.Message, timestamp: float) -> None:
-        receiver = self._receiver
-        if receiver is not None:
-            msg.timestamp = timestamp
-            with self._receiver_lock:
-                receiver(msg)
-            return
+    def _enqueue(self, msg: can.Message, timestamp: float) -> None:
         data = msg.data
         if data.__class__ is bytearray:  # the sender may change its bytearray after send
             data = bytearray(data)
