@@ -17,7 +17,7 @@ Safety: a drive produces torque only in OPERATION ENABLED. The watchdog faults i
 fault bit, EMCY, zero torque from then on) when its RPDO is missing at rpdo_missing_periods SYNCs
 in a row, or when SYNC is missing (real time: sync_missing_periods periods; lockstep:
 lockstep_sync_timeout_ms of wall-clock time). Target torques beyond max torque 0x6072 are clamped
-and counted."""
+and counted. The object dictionary's SDO callbacks are in drive_objects."""
 
 from __future__ import annotations
 
@@ -37,6 +37,7 @@ from bridge.cia402 import profile as cia402
 from bridge.cia402.codec import Cia402Codec
 from bridge.cia402.cob_ids import count_unhandled
 from bridge.cia402.config import Cia402Config as DriveConfig
+from bridge.cia402.drive_objects import EMCY_SOFTWARE, DriveObjects
 from bridge.cia402.pdo import PdoLayout, PdoLayoutError
 from bridge.cia402.profile import DriveStateMachine, State
 from bridge.timing import Mode
@@ -46,9 +47,6 @@ from core.measurement import MeasurementStage
 
 log = logging.getLogger(__name__)
 
-ABORT_DEVICE_STATE = 0x08000022  # data cannot be transferred because of the present device state
-ABORT_VALUE_RANGE = 0x06090030
-EMCY_SOFTWARE = 0x6100  # "internal software": the plant FMU failed
 # TPDO-mappable process data: position in the tuple _send_tpdos builds at each SYNC
 _PROCESS_DATA = {cia402.POSITION_ACTUAL: 0, cia402.VELOCITY_ACTUAL: 1, cia402.STATUSWORD: 2, cia402.TORQUE_ACTUAL: 3}
 
@@ -90,7 +88,7 @@ class _Joint:
         self.last_rpdo = 0.0  # monotonic s (real time)
 
 
-class VirtualDrives:
+class VirtualDrives(DriveObjects):
     """The virtual drives of all joints over one bus, around one PlantFmu.
 
     bus: an open python-can bus (the caller owns it). plant: parameters set, reset here at NMT start.
@@ -413,74 +411,6 @@ class VirtualDrives:
         jt.node.set_data(0x1001, 0, bytes([cia402.ERROR_REGISTER_COMMUNICATION]))
         jt.node.emcy.send(code, cia402.ERROR_REGISTER_COMMUNICATION)
         log.warning("drive %s (node %d): fault 0x%04X: %s", self.config.joints[jt.index].name, jt.node.id, code, text)
-
-    # --- object dictionary -------------------------------------------------------------------------
-    @staticmethod
-    def _od_value(node: canopen.LocalNode, index: int, subindex: int = 0):
-        od = node.object_dictionary[index]
-        if not isinstance(od, canopen.objectdictionary.ODVariable):
-            od = od[subindex]
-        return od.decode_raw(node.get_data(index, subindex))
-
-    def _on_sdo_read(self, j: int, index: int):
-        jt = self.joints[j]
-        if index == cia402.STATUSWORD:
-            return jt.machine.statusword(jt.limited)
-        if index == cia402.MODES_OF_OPERATION_DISPLAY:
-            return self._od_value(jt.node, cia402.MODES_OF_OPERATION)
-        if index == cia402.TORQUE_ACTUAL:
-            return self._applied[j]
-        if index in (cia402.POSITION_ACTUAL, cia402.VELOCITY_ACTUAL):  # as last sampled
-            return self._wire_state[index == cia402.VELOCITY_ACTUAL][j]
-        return None
-
-    def _on_sdo_write(self, j: int, index: int, data: bytes) -> None:
-        """Checks before canopen stores the value; an SdoAbortedError becomes the SDO abort."""
-        jt = self.joints[j]
-        if index == cia402.MODES_OF_OPERATION:
-            if struct.unpack("<b", data)[0] != cia402.MODE_CST:
-                raise SdoAbortedError(ABORT_VALUE_RANGE)  # this drive has CST only
-        elif index == cia402.MAX_TORQUE:
-            value = struct.unpack("<H", data)[0]
-            if not 1 <= value <= 32767:
-                raise SdoAbortedError(ABORT_VALUE_RANGE)
-            self._max_torque[j] = value
-        elif index == cia402.CONTROLWORD:
-            problem = self._apply_controlword(jt, struct.unpack("<H", data)[0])
-            if problem:
-                raise SdoAbortedError(ABORT_DEVICE_STATE)
-
-    def _apply_controlword(self, jt: _Joint, cw: int) -> str | None:
-        """Run the state machine on a controlword (SDO or RPDO); why enabling is refused, if it is."""
-        machine = jt.machine
-        if machine.state is State.OPERATION_ENABLED and cia402.is_enable_operation(cw):
-            machine.on_controlword(cw)  # the cyclic case: no transition
-            return None
-        if cia402.is_enable_operation(cw) and jt.machine.state in (State.SWITCHED_ON, State.READY_TO_SWITCH_ON):
-            problem = self._enable_problem(jt)
-            if problem:
-                log.warning("node %d refuses to enable operation: %s", jt.node.id, problem)
-                return problem
-        was_enabled = jt.machine.torque_enabled
-        jt.machine.on_controlword(cw)
-        if not jt.machine.torque_enabled:
-            self._zero(jt)
-        if jt.machine.torque_enabled != was_enabled:
-            self._arm_sync_watchdog()
-        return None
-
-    def _enable_problem(self, jt: _Joint) -> str | None:
-        if jt.node.nmt.state != "OPERATIONAL":
-            return "NMT state is not OPERATIONAL"
-        if self._od_value(jt.node, cia402.MODES_OF_OPERATION) != cia402.MODE_CST:
-            return "modes of operation 0x6060 is not 10 (CST)"
-        if not self._od_value(jt.node, cia402.CYCLE_PERIOD):
-            return "communication cycle period 0x1006 is 0"
-        if jt.rpdo is None:
-            return "no RPDO maps controlword 0x6040 and target torque 0x6071"
-        if not self._running:
-            return "the simulation is not running (the plant FMU could not be reset)"
-        return None
 
     # --- what the plant side knows ---------------------------------------------------------------
     def diagnostics(self) -> dict[str, np.ndarray | float]:

@@ -12,7 +12,11 @@ missing past their timeout, a heartbeat is lost or reports a state other than OP
 reports a fault or leaves operation enabled, or the torque is not finite (it never reaches the
 wire). run_loop then calls stop(): zero torque and "disable operation" to every drive.
 
-Unexpected frames are counted (bridge.wire) and ignored."""
+Unexpected frames are counted (bridge.wire) and ignored.
+
+In parts, one job each: start-up and enable (startup), the cyclic exchange in lockstep and in real
+time (cyclic), the watchdogs (watchdogs), the report (bridge.statistics); this module holds the
+life cycle (start, read, write, stop), the hot path's tables and the safe state."""
 
 from __future__ import annotations
 
@@ -26,26 +30,24 @@ import numpy as np
 from canopen.network import MessageListener
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
-from bridge.busload import CycleLoad, check_bus_load, cycle_load, frame_bits
+from bridge.busload import CycleLoad, check_bus_load, cycle_load
 from bridge.cia402 import cob_ids
 from bridge.cia402 import profile as cia402
 from bridge.cia402.codec import Cia402Codec
-from bridge.cia402.cob_ids import count_unhandled
 from bridge.cia402.config import Cia402Config as DriveConfig
+from bridge.cia402.cyclic import CyclicExchange
 from bridge.cia402.pdo import PdoLayout, cycle_frame_lengths
-from bridge.cia402.profile import State, is_operation_enabled, state_from_statusword
+from bridge.cia402.startup import Cia402Startup
+from bridge.cia402.watchdogs import Watchdogs
 from bridge.protocols import DriveSetupError
-from bridge.timing import MODES, CycleTimes, Mode, freeze_collector, percentiles_us, period_us, release_collector
-from bridge.wire import WireCounters, is_unsupported
+from bridge.statistics import BusTraffic, bus_report
+from bridge.timing import MODES, CycleTimes, Mode, freeze_collector, period_us, release_collector
+from bridge.wire import WireCounters
 from core.hardware import JointSample, SafeStop, check_torque
 
-_FRAME_BITS = [frame_bits(n) for n in range(9)]
-_EMCY_TEXT = {cia402.EMCY_RPDO_TIMEOUT: "RPDO timeout", cia402.EMCY_COMMUNICATION: "SYNC lost",
-              0x6100: "internal software (plant FMU failed)"}
-_NMT_OPERATIONAL = 5
 
 
-class Cia402Master:
+class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
     """HardwareInterface over a CAN bus. One instance per bus; start() may be called again after stop().
 
     diagnostics: where the plant side's true state comes from when it is in this process (the
@@ -90,7 +92,7 @@ class Cia402Master:
         self._t0, self._k = t0, 0
         self.wire = WireCounters()
         self.times = CycleTimes(self.period_s)
-        self._frames = self._bits = 0
+        self.traffic = BusTraffic()
         # periods whose TPDOs had a drive's "internal limit active" (statusword bit 11): the torque
         # commanded the period before was clamped to the drive's max torque
         self.clamped_commands = 0
@@ -147,77 +149,6 @@ class Cia402Master:
             freeze_collector()
             self.network.sync.start(self.period_s)  # canopen -> bus.send_periodic (BCM on socketcan)
             self._sync_task = self.network.sync
-
-    def _who(self, j: int) -> str:
-        return f"joint {self.config.joints[j].name!r} (node {self.nodes[j].id})"
-
-    def _wait_for_drive(self, j: int, node: canopen.RemoteNode, deadline: float) -> None:
-        """The drive answers SDO (it may still be booting, or its process starting): retried until deadline."""
-        saved, node.sdo.RESPONSE_TIMEOUT = node.sdo.RESPONSE_TIMEOUT, 0.2
-        try:
-            while True:
-                try:
-                    device_type = node.sdo[0x1000].raw
-                    break
-                except SdoCommunicationError:
-                    if time.monotonic() > deadline:
-                        raise DriveSetupError(f"{self._who(j)} does not answer SDO on {self.bus_name} "
-                                              f"within {self.startup_timeout_s:g} s: is the drive there?") from None
-        finally:
-            node.sdo.RESPONSE_TIMEOUT = saved
-        if device_type & 0xFFFF != 402:
-            raise DriveSetupError(f"{self._who(j)} is not a CiA 402 drive (device type 0x{device_type:08X})")
-        if cia402.SUPPORTED_DRIVE_MODES in node.object_dictionary:
-            if not node.sdo[cia402.SUPPORTED_DRIVE_MODES].raw & cia402.SUPPORTED_CST:
-                raise DriveSetupError(f"{self._who(j)} does not support cyclic synchronous torque (0x6502 bit 9)")
-
-    def _configure(self, j: int, node: canopen.RemoteNode, t0: float) -> None:
-        joint, sdo = self.config.joints[j], node.sdo
-        rated = sdo[cia402.RATED_TORQUE].raw
-        if rated != joint.rated_torque_mnm:
-            raise DriveSetupError(f"{self._who(j)}: the drive's rated torque 0x6076 is {rated} mN m, the drive "
-                                  f"configuration {self.config.path} says {joint.rated_torque_mnm} mN m")
-        sdo[cia402.MODES_OF_OPERATION].raw = cia402.MODE_CST
-        if sdo[cia402.MODES_OF_OPERATION_DISPLAY].raw != cia402.MODE_CST:
-            raise DriveSetupError(f"{self._who(j)} did not take mode 10 (CST)")
-        sdo[cia402.CYCLE_PERIOD].raw = self.cycle_us
-        sdo[cia402.MAX_TORQUE].raw = int(self.codec.max_torque_permille[j])
-        if cia402.SIMULATION_START_TIME in node.object_dictionary:
-            sdo[cia402.SIMULATION_START_TIME].raw = float(t0)
-        for maps, layout, base, transmission in (
-                (node.tpdo, cia402.TPDO_LAYOUT, cob_ids.TPDO_BASE, lambda n: cia402.TPDO_TRANSMISSION_EVERY_SYNC),
-                (node.rpdo, cia402.RPDO_LAYOUT, cob_ids.RPDO_BASE, lambda n: cia402.RPDO_TRANSMISSION[self.actuation])):
-            for number, objects in layout.items():
-                pdo_map = maps[number]
-                pdo_map.clear()
-                for index in objects:
-                    pdo_map.add_variable(index)
-                pdo_map.cob_id = base[number] + node.id
-                pdo_map.trans_type = transmission(number)
-                pdo_map.enabled = True
-                pdo_map.save()  # canopen: the communication and mapping records over SDO
-        sdo[cia402.HEARTBEAT_PRODUCER].raw = self.config.timing.heartbeat_producer_ms
-
-    def _enable(self, j: int, node: canopen.RemoteNode) -> None:
-        """The CiA 402 enable sequence over SDO, with a fault reset first if the drive is in fault."""
-        sdo = node.sdo
-        state = state_from_statusword(sdo[cia402.STATUSWORD].raw)
-        steps = [(cia402.CW_SHUTDOWN, State.READY_TO_SWITCH_ON), (cia402.CW_SWITCH_ON, State.SWITCHED_ON),
-                 (cia402.CW_ENABLE_OPERATION, State.OPERATION_ENABLED)]
-        if state in (State.FAULT, State.FAULT_REACTION_ACTIVE):
-            sdo[cia402.CONTROLWORD].raw = 0  # bit 7 must rise
-            steps.insert(0, (cia402.CW_FAULT_RESET, State.SWITCH_ON_DISABLED))
-        for controlword, expected in steps:
-            try:
-                sdo[cia402.CONTROLWORD].raw = controlword
-            except SdoAbortedError as error:
-                raise DriveSetupError(f"{self._who(j)} refused controlword 0x{controlword:02X}: {error}") from None
-            statusword = sdo[cia402.STATUSWORD].raw
-            state = state_from_statusword(statusword)
-            if state is not expected:
-                raise DriveSetupError(f"{self._who(j)}: controlword 0x{controlword:02X} should lead to "
-                                      f"{expected.value!r}, the drive is in {state.value!r} "
-                                      f"(statusword 0x{statusword:04X})")
 
     def _build_tables(self) -> None:
         """The hot path's layouts, from the PDO maps canopen configured."""
@@ -284,203 +215,7 @@ class Cia402Master:
             self.bus.send(msg)
         except can.CanError as error:
             raise SafeStop(f"t = {self._t():.6f} s: cannot send on {self.bus_name}: {error}") from None
-        self._frames += 1
-        self._bits += _FRAME_BITS[msg.dlc]
-
-    def _collect_lockstep(self) -> None:
-        """Frames until every joint's TPDOs of this SYNC are in, within tpdo_timeout_ms (wall clock)."""
-        pending = set(self._expected)
-        timeout_s = self.config.timing.tpdo_timeout_ms / 1e3
-        deadline = time.monotonic() + timeout_s
-        recv, table = self.bus.recv, self._tpdo_table
-        while pending:
-            msg = recv(min(0.05, max(0.0, deadline - time.monotonic())))
-            if msg is None:
-                self._check_heartbeats(self._t())
-                if time.monotonic() >= deadline:
-                    raise SafeStop(self._missing_text(pending, f"within {timeout_s * 1e3:g} ms of SYNC"))
-                continue
-            self._frames += 1
-            self._bits += _FRAME_BITS[msg.dlc]
-            entry = table.get(msg.arbitration_id)
-            if entry is None or is_unsupported(msg):
-                self._other(msg)
-                self._check_heartbeats(self._t())  # heartbeats keep coming while TPDOs may not
-                continue
-            j, layout = entry
-            if msg.dlc != layout.length:
-                self.wire.wrong_length += 1
-                continue
-            self._store(msg.arbitration_id, layout.unpack(msg.data))
-            pending.discard(msg.arbitration_id)
-            if not pending:
-                self.times.tpdos_in.append(msg.timestamp)
-
-    def _store(self, cob_id: int, values: tuple) -> None:
-        self._last_values[cob_id] = values
-
-    def _collect_realtime(self) -> None:
-        """Serve the newest SYNC period whose TPDOs are all in; periods left behind count as missed.
-        A joint whose TPDOs stop for tpdo_missing_periods periods of wall-clock time is lost (wall
-        clock, not SYNCs counted: python-can's thread-based periodic send catches up after a stall
-        with a burst of SYNCs). That is judged only with the receive queue empty, so that a stall of
-        this thread is not blamed on a drive whose TPDOs wait in the queue (or when the queue has not
-        emptied for that long either: a master that cannot keep up is no safer)."""
-        limit_s = self.config.timing.tpdo_missing_periods * self.period_s
-        drained = time.monotonic()
-        while True:
-            msg = self.bus.recv(0.0)
-            if msg is None or time.monotonic() - drained > limit_s:
-                self._check_tpdos_coming(limit_s)
-            if msg is None:  # everything that has arrived is read
-                drained = time.monotonic()
-                if self._complete_for is not None and self._complete_for > self._served:
-                    break  # serve the newest complete period
-                self._check_heartbeats(self._t())
-                msg = self.bus.recv(min(0.01, limit_s))
-                if msg is None:
-                    continue
-            self._frames += 1
-            self._bits += _FRAME_BITS[msg.dlc]
-            cob = msg.arbitration_id
-            if cob == cob_ids.SYNC_ID and not is_unsupported(msg) and msg.dlc <= 1:
-                self._sync_index += 1
-                self._sync_time = msg.timestamp
-                self.times.sync_seen.append(msg.timestamp)
-                self._pending_rt = set(self._expected)
-                self._rt_values = {}
-                continue
-            entry = self._tpdo_table.get(cob)
-            if entry is None or is_unsupported(msg):
-                self._other(msg)
-                continue
-            j, layout = entry
-            if msg.dlc != layout.length:
-                self.wire.wrong_length += 1
-                continue
-            self._tpdo_seen[cob] = time.monotonic()
-            # a TPDO answers the newest SYNC before it, as on the wire; a second one in a period is a
-            # drive answering an earlier SYNC late (SYNCs bunched): the newer value replaces the older
-            self._rt_values[cob] = layout.unpack(msg.data)
-            if cob in self._pending_rt:
-                self._pending_rt.discard(cob)
-                if not self._pending_rt:
-                    self._period_complete(msg.timestamp)
-            else:
-                self.times.late_tpdos += 1
-                if self._complete_for == self._sync_index:
-                    self._complete_values[cob] = self._rt_values[cob]
-        skipped = self._complete_for - self._served - 1
-        if self._served >= 0 and skipped > 0:
-            self.times.skipped_cycles += skipped
-        self._served = self._complete_for
-        self._k = self._served
-        self._last_values = self._complete_values
-        self.times.sync.append(self._complete_times[0])
-        self.times.tpdos_in.append(self._complete_times[1])
-
-    def _check_tpdos_coming(self, limit_s: float) -> None:
-        now = time.monotonic()
-        for cob, seen in self._tpdo_seen.items():
-            if now - seen > limit_s:
-                raise SafeStop(self._missing_text({cob}, f"for {(now - seen) * 1e3:.0f} ms "
-                                                  f"({self.config.timing.tpdo_missing_periods} periods allowed)"))
-
-    def _period_complete(self, timestamp: float) -> None:
-        self._complete_for = self._sync_index
-        self._complete_values = dict(self._rt_values)
-        self._complete_times = (self._sync_time, timestamp)
-
-    def _other(self, msg: can.Message) -> None:
-        """Everything but this period's TPDOs: heartbeats and EMCY to canopen, the rest counted."""
-        if is_unsupported(msg):
-            self.wire.unsupported_frame += 1
-            return
-        cob = msg.arbitration_id
-        if cob in self._own_ids:  # our own frame back (udp_multicast, receive-own): not traffic twice
-            self.wire.own_echo += 1
-            self._frames -= 1
-            self._bits -= _FRAME_BITS[msg.dlc]
-            return
-        if cob in self._heartbeat_ids:
-            if msg.dlc != 1:
-                self.wire.wrong_length += 1
-                return
-            if msg.data[0] & 0x7F not in canopen.nmt.NMT_STATES:  # canopen would keep it, then trip over it
-                self.wire.malformed += 1
-                return
-            self.network.notify(cob, msg.data, msg.timestamp)  # canopen's heartbeat consumer
-        elif cob in self._emcy_ids:
-            if msg.dlc != 8:
-                self.wire.wrong_length += 1
-                return
-            self.network.notify(cob, msg.data, msg.timestamp)  # canopen's EMCY consumer
-        elif cob in self._tpdo_table:
-            self.wire.malformed += 1  # a TPDO in a frame type we do not take (extended id or remote)
-        else:
-            count_unhandled(self.wire, cob, self._node_ids, self._own_ids)
-
-    # --- fault detection ------------------------------------------------------------------------
-    def _check_drives(self, t: float) -> None:
-        values = self._last_values
-        limited = False
-        for j, (pos, vel, sw, ta) in enumerate(self._pick):
-            self._counts[j] = values[pos[0]][pos[1]]
-            self._units[j] = values[vel[0]][vel[1]]
-            statusword = self._statusword[j] = values[sw[0]][sw[1]]
-            if statusword & cia402.SW_INTERNAL_LIMIT:
-                limited = True
-            if is_operation_enabled(statusword):
-                continue
-            if statusword & cia402.SW_FAULT:
-                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} reports a fault (statusword 0x{statusword:04X})"
-                               f"{self._emcy_text(j)}")
-            state = state_from_statusword(statusword)
-            raise SafeStop(f"t = {t:.6f} s: {self._who(j)} left operation enabled: it is in {state.value!r} "
-                           f"(statusword 0x{statusword:04X})")
-        if limited:
-            self.clamped_commands += 1
-        self._check_heartbeats(t)
-
-    def _check_heartbeats(self, t: float) -> None:
-        now, timeout = time.time(), self.config.timing.heartbeat_timeout_ms / 1e3
-        if now - self._hb_checked < 0.002:
-            return  # heartbeats come every tens of ms: a check per 2 ms of wall clock is plenty
-        self._hb_checked = now
-        for j, node in enumerate(self.nodes):
-            last = max(node.nmt.timestamp or 0.0, self._hb_reference)
-            if now - last > timeout:
-                raise SafeStop(f"t = {t:.6f} s: heartbeat of {self._who(j)} lost: none for "
-                               f"{(now - last) * 1e3:.0f} ms (timeout {timeout * 1e3:g} ms)")
-            # a heartbeat sent before the drive took the NMT start says PRE-OPERATIONAL: the state
-            # counts once the drive has reported OPERATIONAL (within the heartbeat timeout)
-            state = self._heartbeat_state[j]
-            if self._reported_operational[j] and state != _NMT_OPERATIONAL:
-                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} heartbeat reports NMT state "
-                               f"{canopen.nmt.NMT_STATES.get(state, state)}, not OPERATIONAL")
-            if not self._reported_operational[j] and now - self._hb_reference > timeout:
-                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} heartbeat has not reported OPERATIONAL "
-                               f"within {timeout * 1e3:g} ms of NMT start (last: "
-                               f"{canopen.nmt.NMT_STATES.get(state, state)})")
-
-    def _on_heartbeat(self, j: int, state: int) -> None:
-        self._heartbeat_state[j] = state
-        if state == _NMT_OPERATIONAL:
-            self._reported_operational[j] = True
-
-    def _emcy_text(self, j: int) -> str:
-        log = self.nodes[j].emcy.log
-        if not log:
-            return ""
-        code = log[-1].code
-        return f", EMCY 0x{code:04X} ({_EMCY_TEXT.get(code, log[-1].get_desc())})"
-
-    def _missing_text(self, pending, when: str) -> str:
-        missing = []
-        for cob in sorted(pending):
-            j, layout = self._tpdo_table[cob]
-            missing.append(f"{layout.name} (0x{cob:03X}) of {self._who(j)}")
-        return f"t = {self._t():.6f} s: no {', '.join(missing)} {when}"
+        self.traffic.count(msg.dlc)
 
     # --- safe state and the end ------------------------------------------------------------------
     def _send_safe_rpdos(self) -> None:
@@ -531,26 +266,6 @@ class Cia402Master:
 
     # --- report ---------------------------------------------------------------------------------
     def report(self) -> dict:
-        """Bus load, ignored frames and timing of the run so far."""
-        periods = max(self._k, 1)
-        wall = max(time.monotonic() - self._cyclic_start, 1e-9)
-        # lockstep runs as fast as it can: the rate that matters is per simulated second
-        span = periods * self.period_s if self.mode == "lockstep" else wall
-        load = self.cycle_load
-        out = {
-            "bus": self.bus_name, "mode": self.mode, "actuation": self.actuation, "periods": self._k,
-            "configured_load": {"frames_per_s": load.frames_per_s, "percent_worst_case": load.percent,
-                                "bitrate": load.bitrate},
-            "measured_load": {"frames_per_s": self._frames / span,
-                              "percent_worst_case": 100.0 * self._bits / (span * load.bitrate),
-                              "per": "simulated second" if self.mode == "lockstep" else "wall-clock second"},
-            "ignored_frames": self.wire.as_dict(),
-        }
-        if self.mode == "realtime":
-            out["timing"] = self.times.summary()
-        else:
-            n = min(len(self.times.sync), len(self.times.tpdos_in))
-            out["timing"] = {"sync_to_tpdos": percentiles_us(np.subtract(self.times.tpdos_in[:n], self.times.sync[:n])),
-                             "wall_clock_s": wall, "real_time_factor": periods * self.period_s / wall}
-        return out
-
+        """Bus load, ignored frames and timing of the run so far (bridge.statistics)."""
+        return bus_report(self.bus_name, self.mode, self.actuation, self._k, self.period_s, self.cycle_load,
+                          self.traffic, self.wire, self.times, time.monotonic() - self._cyclic_start)

@@ -1,0 +1,82 @@
+"""The master's watchdogs: each period's statuswords (a fault, or a drive out of operation
+enabled, stops the run with the EMCY that came), the heartbeats (lost, or reporting a state other
+than OPERATIONAL), and the texts that name what is missing.
+
+A part of Cia402Master (bridge.cia402.master): its state is the master's."""
+
+from __future__ import annotations
+
+import time
+
+import canopen
+
+from bridge.cia402 import profile as cia402
+from bridge.cia402.profile import is_operation_enabled, state_from_statusword
+from core.hardware import SafeStop
+
+_EMCY_TEXT = {cia402.EMCY_RPDO_TIMEOUT: "RPDO timeout", cia402.EMCY_COMMUNICATION: "SYNC lost",
+              0x6100: "internal software (plant FMU failed)"}
+_NMT_OPERATIONAL = 5
+
+
+class Watchdogs:
+    def _check_drives(self, t: float) -> None:
+        values = self._last_values
+        limited = False
+        for j, (pos, vel, sw, ta) in enumerate(self._pick):
+            self._counts[j] = values[pos[0]][pos[1]]
+            self._units[j] = values[vel[0]][vel[1]]
+            statusword = self._statusword[j] = values[sw[0]][sw[1]]
+            if statusword & cia402.SW_INTERNAL_LIMIT:
+                limited = True
+            if is_operation_enabled(statusword):
+                continue
+            if statusword & cia402.SW_FAULT:
+                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} reports a fault (statusword 0x{statusword:04X})"
+                               f"{self._emcy_text(j)}")
+            state = state_from_statusword(statusword)
+            raise SafeStop(f"t = {t:.6f} s: {self._who(j)} left operation enabled: it is in {state.value!r} "
+                           f"(statusword 0x{statusword:04X})")
+        if limited:
+            self.clamped_commands += 1
+        self._check_heartbeats(t)
+
+    def _check_heartbeats(self, t: float) -> None:
+        now, timeout = time.time(), self.config.timing.heartbeat_timeout_ms / 1e3
+        if now - self._hb_checked < 0.002:
+            return  # heartbeats come every tens of ms: a check per 2 ms of wall clock is plenty
+        self._hb_checked = now
+        for j, node in enumerate(self.nodes):
+            last = max(node.nmt.timestamp or 0.0, self._hb_reference)
+            if now - last > timeout:
+                raise SafeStop(f"t = {t:.6f} s: heartbeat of {self._who(j)} lost: none for "
+                               f"{(now - last) * 1e3:.0f} ms (timeout {timeout * 1e3:g} ms)")
+            # a heartbeat sent before the drive took the NMT start says PRE-OPERATIONAL: the state
+            # counts once the drive has reported OPERATIONAL (within the heartbeat timeout)
+            state = self._heartbeat_state[j]
+            if self._reported_operational[j] and state != _NMT_OPERATIONAL:
+                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} heartbeat reports NMT state "
+                               f"{canopen.nmt.NMT_STATES.get(state, state)}, not OPERATIONAL")
+            if not self._reported_operational[j] and now - self._hb_reference > timeout:
+                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} heartbeat has not reported OPERATIONAL "
+                               f"within {timeout * 1e3:g} ms of NMT start (last: "
+                               f"{canopen.nmt.NMT_STATES.get(state, state)})")
+
+    def _on_heartbeat(self, j: int, state: int) -> None:
+        self._heartbeat_state[j] = state
+        if state == _NMT_OPERATIONAL:
+            self._reported_operational[j] = True
+
+    def _emcy_text(self, j: int) -> str:
+        log = self.nodes[j].emcy.log
+        if not log:
+            return ""
+        code = log[-1].code
+        return f", EMCY 0x{code:04X} ({_EMCY_TEXT.get(code, log[-1].get_desc())})"
+
+    def _missing_text(self, pending, when: str) -> str:
+        missing = []
+        for cob in sorted(pending):
+            j, layout = self._tpdo_table[cob]
+            missing.append(f"{layout.name} (0x{cob:03X}) of {self._who(j)}")
+        return f"t = {self._t():.6f} s: no {', '.join(missing)} {when}"
