@@ -1,13 +1,18 @@
 """The CiA 402 drive profile as this project uses it: cyclic synchronous torque (CST, mode 10).
 
 Object indices, the PDO layout the master configures, the controlword commands and statusword
-patterns, and the drive state machine (power drive system, CiA 402 part 2). Pure data and logic:
-no bus, no clock."""
+patterns, and the drive state machine (power drive system, CiA 402 part 2). The statusword patterns,
+the controlword commands and the transition table are canopen's (canopen.profiles.p402.State402);
+what canopen leaves to a drive is here: decoding a controlword into its command (CiA 402 table of
+device control commands) and the transitions a drive makes on its own. Pure data and logic: no
+bus, no clock."""
 
 from __future__ import annotations
 
 import enum
 from pathlib import Path
+
+from canopen.profiles.p402 import State402
 
 EDS_PATH = Path(__file__).parent / "data" / "virtual_cia402_drive.eds"
 
@@ -45,14 +50,18 @@ EMCY_COMMUNICATION = 0x8100  # "communication - generic": here, SYNC lost
 EMCY_RPDO_TIMEOUT = 0x8250
 ERROR_REGISTER_COMMUNICATION = 0x11  # generic error + communication error (0x1001)
 
-# --- controlword (bits 0-3 and 7) --------------------------------------------------------------
-CW_SHUTDOWN = 0x06
-CW_SWITCH_ON = 0x07
-CW_DISABLE_OPERATION = 0x07
-CW_ENABLE_OPERATION = 0x0F
-CW_DISABLE_VOLTAGE = 0x00
-CW_QUICK_STOP = 0x02
-CW_FAULT_RESET = 0x80
+# --- controlword commands (bits 0-3 and 7), canopen's values ----------------------------------
+CW_SHUTDOWN = State402.CW_SHUTDOWN  # 0x06
+CW_SWITCH_ON = State402.CW_SWITCH_ON  # 0x07
+CW_DISABLE_OPERATION = State402.CW_SWITCH_ON  # 0x07, from operation enabled
+CW_ENABLE_OPERATION = State402.CW_OPERATION_ENABLED  # 0x0F
+CW_DISABLE_VOLTAGE = State402.CW_DISABLE_VOLTAGE  # 0x00
+CW_QUICK_STOP = State402.CW_QUICK_STOP  # 0x02
+CW_FAULT_RESET = State402.CW_SWITCH_ON_DISABLED  # 0x80, bit 7 rising
+
+# controlword -> command: (mask, pattern, command), the first match wins (CiA 402 part 2)
+_COMMANDS = ((0x87, 0x06, CW_SHUTDOWN), (0x8F, 0x07, CW_SWITCH_ON), (0x8F, 0x0F, CW_ENABLE_OPERATION),
+             (0x82, 0x00, CW_DISABLE_VOLTAGE), (0x86, 0x02, CW_QUICK_STOP))
 
 # --- statusword --------------------------------------------------------------------------------
 SW_FAULT = 1 << 3
@@ -73,18 +82,20 @@ class State(enum.Enum):
     UNKNOWN = "unknown"
 
 
+def _state(canopen_name: str) -> State:
+    return State[canopen_name.replace(" ", "_")]
+
+
 # state -> (mask, pattern) of the statusword's bits 0-3, 5, 6
-_PATTERNS = {
-    State.NOT_READY_TO_SWITCH_ON: (0x4F, 0x00),
-    State.SWITCH_ON_DISABLED: (0x4F, 0x40),
-    State.READY_TO_SWITCH_ON: (0x6F, 0x21),
-    State.SWITCHED_ON: (0x6F, 0x23),
-    State.OPERATION_ENABLED: (0x6F, 0x27),
-    State.QUICK_STOP_ACTIVE: (0x6F, 0x07),
-    State.FAULT_REACTION_ACTIVE: (0x4F, 0x0F),
-    State.FAULT: (0x4F, 0x08),
-}
+_PATTERNS = {_state(name): mask_pattern for name, mask_pattern in State402.SW_MASK.items()}
 _POWERED = (State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE)
+# the transitions a command makes: (state, command) -> next state. canopen's table also lists the
+# automatic ones (0, 1, 14: from START, NOT READY TO SWITCH ON, FAULT REACTION ACTIVE), which a
+# drive makes on its own, not on a command
+_AUTOMATIC_FROM = ("START", "NOT READY TO SWITCH ON", "FAULT REACTION ACTIVE")
+_NEXT = {(_state(old), command): _state(new) for (old, new), command in State402.TRANSITIONTABLE.items()
+         if old not in _AUTOMATIC_FROM}
+_OPERATION_ENABLED_MASK, _OPERATION_ENABLED_PATTERN = State402.SW_MASK["OPERATION ENABLED"]
 
 
 def state_from_statusword(statusword: int) -> State:
@@ -94,31 +105,27 @@ def state_from_statusword(statusword: int) -> State:
     return State.UNKNOWN
 
 
-def is_shutdown(cw: int) -> bool:
-    return cw & 0x87 == 0x06
+def command_of(cw: int) -> int | None:
+    """The device control command a controlword gives (bit 7, fault reset, aside), or None."""
+    for mask, pattern, command in _COMMANDS:
+        if cw & mask == pattern:
+            return command
+    return None
 
 
-def is_switch_on(cw: int) -> bool:  # also "disable operation" from operation enabled
-    return cw & 0x8F == 0x07
+_ENABLE_MASK, _ENABLE_PATTERN, _ = _COMMANDS[2]
 
 
 def is_enable_operation(cw: int) -> bool:
-    return cw & 0x8F == 0x0F
-
-
-def is_disable_voltage(cw: int) -> bool:
-    return cw & 0x82 == 0x00
-
-
-def is_quick_stop(cw: int) -> bool:
-    return cw & 0x86 == 0x02
+    """The hot path's check, once per RPDO (command_of tells the other commands)."""
+    return cw & _ENABLE_MASK == _ENABLE_PATTERN
 
 
 class DriveStateMachine:
     """One drive's CiA 402 state machine. Torque is produced only in OPERATION_ENABLED.
 
     A fault goes straight to FAULT (the fault reaction of a torque drive is "torque off", which
-    takes no time here); only a rising edge of controlword bit 7 leaves it."""
+    takes no time here); only a rising edge of controlword bit 7 leaves it (transition 15)."""
 
     def __init__(self) -> None:
         self.state = State.SWITCH_ON_DISABLED  # where a drive is after its initialisation
@@ -136,44 +143,20 @@ class DriveStateMachine:
     def on_controlword(self, cw: int) -> None:
         rising_reset = cw & CW_FAULT_RESET and not self._last_controlword & CW_FAULT_RESET
         self._last_controlword = cw
-        s = self.state
-        if s is State.FAULT:
+        state = self.state
+        if state is State.FAULT:
             if rising_reset:
-                self.state, self.fault_code = State.SWITCH_ON_DISABLED, 0
+                self.state, self.fault_code = _NEXT[(State.FAULT, CW_FAULT_RESET)], 0
             return
         if cw & CW_FAULT_RESET:
             return  # bit 7 set outside FAULT: no device control command
-        if s is State.SWITCH_ON_DISABLED:
-            if is_shutdown(cw):
-                self.state = State.READY_TO_SWITCH_ON
-        elif s is State.READY_TO_SWITCH_ON:
-            if is_enable_operation(cw):  # transitions 3 + 4 in one command
-                self.state = State.OPERATION_ENABLED
-            elif is_switch_on(cw):
-                self.state = State.SWITCHED_ON
-            elif is_disable_voltage(cw) or is_quick_stop(cw):
-                self.state = State.SWITCH_ON_DISABLED
-        elif s is State.SWITCHED_ON:
-            if is_enable_operation(cw):
-                self.state = State.OPERATION_ENABLED
-            elif is_shutdown(cw):
-                self.state = State.READY_TO_SWITCH_ON
-            elif is_disable_voltage(cw) or is_quick_stop(cw):
-                self.state = State.SWITCH_ON_DISABLED
-        elif s is State.OPERATION_ENABLED:
-            if is_switch_on(cw):  # disable operation
-                self.state = State.SWITCHED_ON
-            elif is_shutdown(cw):
-                self.state = State.READY_TO_SWITCH_ON
-            elif is_disable_voltage(cw):
-                self.state = State.SWITCH_ON_DISABLED
-            elif is_quick_stop(cw):
-                self.state = State.QUICK_STOP_ACTIVE
-        elif s is State.QUICK_STOP_ACTIVE:
-            if is_disable_voltage(cw):
-                self.state = State.SWITCH_ON_DISABLED
-            elif is_enable_operation(cw):
-                self.state = State.OPERATION_ENABLED
+        command = command_of(cw)
+        if state is State.READY_TO_SWITCH_ON and command == CW_ENABLE_OPERATION:
+            self.state = State.OPERATION_ENABLED  # transitions 3 + 4 in one command
+            return
+        if command == CW_QUICK_STOP and state in (State.READY_TO_SWITCH_ON, State.SWITCHED_ON):
+            command = CW_DISABLE_VOLTAGE  # transitions 7 and 10 take either command
+        self.state = _NEXT.get((state, command), state)
 
     def statusword(self, internal_limit: bool = False) -> int:
         word = _STATUSWORD[self.state]
@@ -186,4 +169,4 @@ _STATUSWORD = {state: pattern | SW_REMOTE | (SW_VOLTAGE_ENABLED if state in _POW
 
 def is_operation_enabled(statusword: int) -> bool:
     """The hot path's check (state_from_statusword tells the state when it is not)."""
-    return statusword & 0x6F == 0x27
+    return statusword & _OPERATION_ENABLED_MASK == _OPERATION_ENABLED_PATTERN
