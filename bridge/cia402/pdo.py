@@ -59,6 +59,28 @@ class PdoLayout:
             raise PdoLayoutError(f"{self.name} does not map 0x{index:04X}:{subindex:02X}") from None
 
 
+def map_pdos(node, actuation: str) -> list:
+    """The node's PDO maps as this project configures them (profile.TPDO_LAYOUT, RPDO_LAYOUT; COB-IDs
+    by CiA 301; TPDOs on every SYNC, RPDOs by actuation timing), set in canopen's PdoMaps, not sent:
+    the master save()s them to the drive over SDO, the DBC reads its frames from them."""
+    from bridge.cia402 import cob_ids, profile
+
+    maps = []
+    for pdos, layout, base, transmission in (
+            (node.tpdo, profile.TPDO_LAYOUT, cob_ids.TPDO_BASE, profile.TPDO_TRANSMISSION_EVERY_SYNC),
+            (node.rpdo, profile.RPDO_LAYOUT, cob_ids.RPDO_BASE, profile.RPDO_TRANSMISSION[actuation])):
+        for number, objects in layout.items():
+            pdo_map = pdos[number]
+            pdo_map.clear()
+            for index in objects:
+                pdo_map.add_variable(index)
+            pdo_map.cob_id = base[number] + node.id
+            pdo_map.trans_type = transmission
+            pdo_map.enabled = True
+            maps.append(pdo_map)
+    return maps
+
+
 def mapped_length(od, objects) -> int:
     """Data bytes of a PDO mapping these objects (indices into the object dictionary od)."""
     return sum(len(od[index]) for index in objects) // 8

@@ -12,7 +12,7 @@ import time
 import canopen
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
-from bridge.cia402 import cob_ids
+from bridge.cia402.pdo import map_pdos
 from bridge.cia402 import profile as cia402
 from bridge.cia402.profile import State, state_from_statusword
 from bridge.protocols import DriveSetupError
@@ -55,18 +55,8 @@ class Cia402Startup:
         sdo[cia402.MAX_TORQUE].raw = int(self.codec.max_torque_permille[j])
         if cia402.SIMULATION_START_TIME in node.object_dictionary:
             sdo[cia402.SIMULATION_START_TIME].raw = float(t0)
-        for maps, layout, base, transmission in (
-                (node.tpdo, cia402.TPDO_LAYOUT, cob_ids.TPDO_BASE, lambda n: cia402.TPDO_TRANSMISSION_EVERY_SYNC),
-                (node.rpdo, cia402.RPDO_LAYOUT, cob_ids.RPDO_BASE, lambda n: cia402.RPDO_TRANSMISSION[self.actuation])):
-            for number, objects in layout.items():
-                pdo_map = maps[number]
-                pdo_map.clear()
-                for index in objects:
-                    pdo_map.add_variable(index)
-                pdo_map.cob_id = base[number] + node.id
-                pdo_map.trans_type = transmission(number)
-                pdo_map.enabled = True
-                pdo_map.save()  # canopen: the communication and mapping records over SDO
+        for pdo_map in map_pdos(node, self.actuation):
+            pdo_map.save()  # canopen: the communication and mapping records over SDO
         sdo[cia402.HEARTBEAT_PRODUCER].raw = self.config.timing.heartbeat_producer_ms
 
     def _enable(self, j: int, node: canopen.RemoteNode) -> None:

@@ -21,6 +21,20 @@ def test_the_shipped_dbc_is_the_one_of_the_shipped_configuration(config):
     assert SHIPPED_DBC.read_bytes() == database_for(config).as_dbc_string().encode()
 
 
+def test_the_dbc_follows_the_pdo_layout(config, monkeypatch):
+    """Another mapping (velocity before position in TPDO1) moves the signals: the DBC is read from
+    the PDO maps, not written beside them."""
+    from bridge.cia402 import profile
+
+    monkeypatch.setattr(profile, "TPDO_LAYOUT", {1: (profile.VELOCITY_ACTUAL, profile.POSITION_ACTUAL),
+                                                 2: (profile.STATUSWORD, profile.TORQUE_ACTUAL)})
+    tpdo1 = database_for(config).get_message_by_name("TPDO1_elbow")
+    assert tpdo1.frame_id == 0x182 and tpdo1.length == 8
+    assert {s.name: s.start for s in tpdo1.signals} == {"elbow_velocity_actual": 0, "elbow_position_actual": 32}
+    shipped = cantools.database.load_file(SHIPPED_DBC).get_message_by_name("TPDO1_elbow")
+    assert {s.name: s.start for s in shipped.signals} == {"elbow_position_actual": 0, "elbow_velocity_actual": 32}
+
+
 def test_log_decodes_with_the_dbc_to_the_values_sent(paper, config, tmp_path):
     scenario = paper.with_duration(0.2)
     log = tmp_path / "run.log"
