@@ -3,14 +3,9 @@
 canopen configures the PDOs (SDO writes of 0x14xx/0x16xx/0x18xx/0x1Axx via PdoMap.save(), read
 back with PdoMap.read()) and owns the layout: which objects, at which bit offsets, of which OD data
 type. Only the per-cycle packing is done here, with one struct.Struct per PDO, because canopen's
-own per-frame path does not fit the budget. benchmarks/bench_canopen_pdo.py, one 2-joint cycle
-(SYNC + 4 TPDO + 2 RPDO over `virtual`), medians of 9 x 1000 cycles on this 2-core machine
-(2026-12-14, three runs): canopen's PdoVariable.raw + transmit() with its Notifier threads 204-609
-us; these layouts, each side reading its bus in its own thread, 98-270 us; both sides in one
-thread 63-79 us. At 1 kHz canopen's path alone would take up to 60 % of the period before the
-controller and the FMU (50-110 us) run; lockstep at 5x real time has 200 us per period for all of
-it. (Most of the spread is thread hand-over: on this VM a wake-up costs 20-100 us, more when the
-other core idles; hence bridge.inprocess runs lockstep drives in the master's thread.)"""
+own per-frame path does not fit the budget (canopen's PdoVariable.raw + transmit() took 2-3x the
+time of these layouts per cycle: benchmarks/HISTORY.md, benchmarks/bench_canopen_pdo.py). The
+same module maps the PDOs (map_pdos) and sizes a cycle's frames (cycle_frame_lengths)."""
 
 from __future__ import annotations
 
