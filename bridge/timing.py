@@ -1,5 +1,9 @@
-"""Timing of a bus run: the control period on the wire (0x1006, whole microseconds) and the
-figures a real-time run reports (SYNC period jitter, deadline misses, frame latency)."""
+"""Timing of a bus run: the control period on the wire (whole microseconds) and the figures a
+real-time run reports (period jitter, deadline misses, frame latency).
+
+The vocabulary is the first protocol's, kept because the report's keys and the traces use it:
+"SYNC" is the frame that starts a period (the time base), "TPDOs" the drives' state frames of the
+period, "RPDOs" the master's command frames."""
 
 from __future__ import annotations
 
@@ -14,17 +18,17 @@ MODES = ("lockstep", "realtime")
 
 
 class PeriodError(ValueError):
-    """A control period 0x1006 cannot carry exactly."""
+    """A control period the wire cannot carry exactly (in whole microseconds)."""
 
 
 def period_us(period_s: float) -> int:
-    """The period in whole us (0x1006 communication cycle period, UNSIGNED32). The drive's simulated
-    time step is period_us / 1e6: refused unless that is the very same float as period_s, so that
+    """The period in whole us, as drive protocols carry it (e.g. CiA 402's 0x1006 communication cycle
+    period, UNSIGNED32). The drive's simulated time step is period_us / 1e6: refused unless that is the very same float as period_s, so that
     drive time and direct-loop time t0 + k dt agree bit for bit."""
     us = round(period_s * 1e6)
     if not 1 <= us <= 0xFFFFFFFF or us / 1e6 != period_s:
         raise PeriodError(f"control period {period_s!r} s is not a whole number of microseconds "
-                          "(0x1006 communication cycle period)")
+                          "(the drives take the period in whole microseconds)")
     return us
 
 

@@ -1,5 +1,5 @@
 """What arrives on the wire that a side does not expect: counted by kind and ignored, never a crash.
-(Which ids a side expects is its protocol's business: e.g. bridge.cia402.cob.count_unhandled.)"""
+(Which ids a side expects is its protocol's business: e.g. bridge.cia402.cob_ids.count_unhandled.)"""
 
 from __future__ import annotations
 

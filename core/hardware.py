@@ -45,15 +45,20 @@ class HardwareInterface(Protocol):
 
 
 class WireCodec(Protocol):
-    """The quantization a drive bus applies (bridge.codec.Cia402Codec): to wire integers and back."""
+    """The quantization a drive bus applies, whatever its protocol's wire values are (integers in
+    device units, floats, ...): its drive protocol's codec (bridge.protocols, DriveProtocol.codec)."""
 
-    def quantize_state(self, q: np.ndarray, qdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+    def quantize_state(self, q: np.ndarray, qdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(q in rad, qdot in rad/s) as the master decodes them from what the drives encode."""
 
-    def torque_to_wire(self, tau_nm: np.ndarray) -> list[int]: ...
+    def torque_to_wire(self, tau_nm: np.ndarray) -> list:
+        """Joint torques (N m) as the wire values the master sends."""
 
-    def limit_torque(self, wire: list[int]) -> tuple[list[int], list[bool]]: ...
+    def limit_torque(self, wire: list) -> tuple[list, list[bool]]:
+        """The drives' own torque limit on wire values: (limited values, which joints were limited)."""
 
-    def torque_from_wire(self, wire: list[int]) -> np.ndarray: ...
+    def torque_from_wire(self, wire: list) -> np.ndarray:
+        """Joint torques (N m) the drives apply from wire values."""
 
 
 def check_torque(tau: np.ndarray, t: float) -> None:
