@@ -70,3 +70,20 @@ def test_the_protocol_part_of_the_file_is_the_protocols(tmp_path, toy_config):
 def test_an_unknown_protocol_is_one_clear_line():
     with pytest.raises(protocols.UnknownProtocolError, match="unknown drive protocol 'mit' .known: cia402"):
         protocols.get("mit")
+
+
+def test_only_the_protocol_package_imports_the_protocol():
+    """The generic bridge, the core and the application reach CiA 402 through the registry only."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    generic = [*root.glob("bridge/*.py"), *root.glob("core/*.py"), *root.glob("sofntsm/*.py")]
+    assert len(generic) > 20
+    offenders = []
+    for path in generic:
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            offenders += [f"{path.relative_to(root)}: {name}" for name in names if name.startswith("bridge.cia402")]
+    assert not offenders
