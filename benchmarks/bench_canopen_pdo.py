@@ -6,10 +6,10 @@ two-joint arm (SYNC, 2 x TPDO1 + TPDO2 from the drives, 2 x RPDO1 from the maste
            drives' TPDOs filled through PdoVariable.raw and sent with PdoMap.transmit() from a SYNC
            subscription, the master waiting on TPDO callbacks, decoding with .raw and sending its
            RPDOs with .raw + transmit().
-  struct:  the same frames, laid out from the same canopen PdoMaps (bridge.pdo.PdoLayout), packed
+  struct:  the same frames, laid out from the same canopen PdoMaps (bridge.cia402.pdo.PdoLayout), packed
            with struct, each side's thread reading its bus directly (no Notifier thread in between);
            and once more with the drives' side run in the master's thread after each send (what
-           bridge.inprocess does in lockstep), which leaves out the thread hand-overs.
+           bridge.lockstep gives in-process lockstep), which leaves out the thread hand-overs.
 
     python benchmarks/bench_canopen_pdo.py [--cycles N] [--repeats R]
 
