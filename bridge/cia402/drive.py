@@ -9,7 +9,7 @@ In lockstep the SYNC paces simulated time as fast as the master sends it; in rea
 master's periodic SYNC paces it, so the FMU advances in real time.
 
 canopen does NMT, SDO (server), the heartbeat producer, EMCY and reads the PDO maps the master
-configured; the per-SYNC PDO frames are packed with bridge.pdo layouts from those maps. Frames are
+configured; the per-SYNC PDO frames are packed with bridge.cia402.pdo layouts from those maps. Frames are
 read by poll() in the caller's thread (the main thread of `sofntsm drive`, a thread of bridge.inprocess),
 or handed to handle() by a synchronous bus (bridge.lockstep): no Notifier thread in between.
 
