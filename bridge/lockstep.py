@@ -43,7 +43,8 @@ class LockstepBus(can.BusABC):
             raise can.CanOperationError(f"{self.channel_info} is shut down")
         now = time.time()
         receivers = []
-        for peer in self._peers:  # queued first: a listener sees the frame before the answers to it
+        # a snapshot: another thread may open or shut down a bus of the channel meanwhile
+        for peer in tuple(self._peers):  # queued first: a listener sees the frame before the answers to it
             if peer is not self:
                 if peer._receiver is None:
                     peer._enqueue(msg, now)
