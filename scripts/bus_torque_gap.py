@@ -18,23 +18,24 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bridge.codec import Cia402Codec  # noqa: E402
 from bridge.inprocess import resolve_drive_config  # noqa: E402
+from bridge.protocols import for_config  # noqa: E402
 from core.scenario import load_scenario  # noqa: E402
-from sofntsm.run import PAPER_CONTROLLERS, run_direct, run_on_virtual_bus  # noqa: E402
+from sofntsm.run import PAPER_CONTROLLERS, run_direct, run_on_bus  # noqa: E402
 
 
-def applied_torque(codec: Cia402Codec, commanded: np.ndarray) -> np.ndarray:
+def applied_torque(codec, commanded: np.ndarray) -> np.ndarray:
     """What the drives apply for each commanded torque (N m, (N, n)): per mille, clamped, back to N m."""
     return np.array([codec.torque_from_wire(codec.limit_torque(codec.torque_to_wire(tau))[0]) for tau in commanded])
 
 
 def main(argv: list[str]) -> int:
     scenario = load_scenario(argv[0] if argv else ROOT / "scenarios" / "paper.toml")
-    codec = Cia402Codec(resolve_drive_config(None).joints, scenario.torque_limit_nm)
+    config = resolve_drive_config(None)
+    codec = for_config(config).codec(config, scenario.torque_limit_nm)
     print(f"{scenario.name}: drive torque limits {codec.torque_limit_nm.tolist()} N m; per joint (1, 2)")
     for name in PAPER_CONTROLLERS:
-        bus, direct = run_on_virtual_bus(scenario, name), run_direct(scenario, name)
+        bus, direct = run_on_bus(scenario, name), run_direct(scenario, name)
         if bus.result.safe_stop:
             print(f"{name}: the bus run ended in its safe state: {bus.result.safe_stop}")
             continue

@@ -49,7 +49,7 @@ def _signals_set(stop: threading.Event, received: list[int]):
 # --- plant side ----------------------------------------------------------------------------------
 def drive_command(args: argparse.Namespace, stop: threading.Event | None = None) -> int:
     from bridge.bus import open_bus
-    from bridge.drive import VirtualDrives
+    from bridge.protocols import for_config
     from bridge.timing import freeze_collector, release_collector
     from plant_fmu.plant import PlantFmu
     from sofntsm.run import configure_plant
@@ -62,7 +62,7 @@ def drive_command(args: argparse.Namespace, stop: threading.Event | None = None)
     try:
         with _signals_set(stop, received), PlantFmu() as plant:
             configure_plant(plant, scenario)
-            drives = VirtualDrives(bus, plant, config, scenario.measurement(), args.mode)
+            drives = for_config(config).virtual_drives(bus, plant, config, scenario.measurement(), args.mode)
             drives.boot()
             print(f"READY drives {', '.join(map(str, config.node_ids))} on {spec}", flush=True)
             if args.mode == "realtime":
@@ -111,14 +111,14 @@ def _control(args: argparse.Namespace, spec, scenario, config, controller: str):
     """The run with the bus master as its hardware; the bus closed after, whatever happens."""
     from bridge.bus import open_bus
     from bridge.canlog import CanLogRecorder
-    from bridge.master import Cia402Master
+    from bridge.protocols import for_config
     from sofntsm.run import add_bus_results, run_with_hardware
 
     # `virtual` real time: the master needs its own periodic SYNCs as its time base
     bus = open_bus(spec, config.bitrate, receive_own_messages=args.mode == "realtime" and spec.interface == "virtual")
     recorder = None
     try:
-        master = Cia402Master(bus, config, scenario.period_s, scenario.actuation, args.mode,
+        master = for_config(config).master(bus, config, scenario.period_s, actuation=scenario.actuation, mode=args.mode,
                               torque_limit_nm=scenario.torque_limit_nm, startup_timeout_s=args.startup_timeout,
                               bus_name=str(spec))
         recorder = CanLogRecorder(spec, args.can_log) if args.can_log else None

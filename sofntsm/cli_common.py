@@ -42,7 +42,7 @@ def bad_input_errors() -> tuple[type[Exception], ...]:
 
 def is_setup_failure(error: Exception) -> bool:
     """Drives that do not come up (exit 1). Asked only on an error: a direct run imports no python-can."""
-    from bridge.master import DriveSetupError
+    from bridge.protocols import DriveSetupError
 
     return isinstance(error, DriveSetupError)
 
@@ -158,7 +158,7 @@ def report_run(command: str, run, bus_label: str, out_dir: Path) -> int:
     for event in run.result.events:
         print(f"  t = {event.t_s:.3f} s: {event.text}")
     if run.bus_report:
-        from bridge.master import format_report
+        from sofntsm.bus_report import format_report
 
         print(format_report(run.bus_report))
     print(f"written: {out_dir}")

@@ -9,21 +9,20 @@ In lockstep the SYNC paces simulated time as fast as the master sends it; in rea
 master's periodic SYNC paces it, so the FMU advances in real time.
 
 canopen does NMT, SDO (server), the heartbeat producer, EMCY and reads the PDO maps the master
-configured; the per-SYNC PDO frames are packed with bridge.pdo layouts from those maps. Frames are
-read by poll() in the caller's thread (a thread of its own in-process, the main thread of
-`sofntsm drive`): no Notifier thread in between.
+configured; the per-SYNC PDO frames are packed with bridge.cia402.pdo layouts from those maps. Frames are
+read by poll() in the caller's thread (the main thread of `sofntsm drive`, a thread of bridge.inprocess),
+or handed to handle() by a synchronous bus (bridge.lockstep): no Notifier thread in between.
 
 Safety: a drive produces torque only in OPERATION ENABLED. The watchdog faults it (statusword
 fault bit, EMCY, zero torque from then on) when its RPDO is missing at rpdo_missing_periods SYNCs
 in a row, or when SYNC is missing (real time: sync_missing_periods periods; lockstep:
 lockstep_sync_timeout_ms of wall-clock time). Target torques beyond max torque 0x6072 are clamped
-and counted."""
+and counted. The object dictionary's SDO callbacks are in drive_objects."""
 
 from __future__ import annotations
 
 import logging
 import struct
-import threading
 import time
 from dataclasses import dataclass, field
 
@@ -33,21 +32,21 @@ import numpy as np
 from canopen.nmt import COMMAND_TO_STATE
 from canopen.sdo import SdoAbortedError
 
-from bridge import cia402
-from bridge.cia402 import DriveStateMachine, State
-from bridge.codec import Cia402Codec
-from bridge.drive_config import DriveConfig
-from bridge.pdo import PdoLayout, PdoLayoutError
+from bridge.cia402 import cob_ids
+from bridge.cia402 import profile as cia402
+from bridge.cia402.codec import Cia402Codec
+from bridge.cia402.cob_ids import count_unhandled
+from bridge.cia402.config import Cia402Config as DriveConfig
+from bridge.cia402.drive_objects import EMCY_SOFTWARE, DriveObjects
+from bridge.cia402.pdo import PdoLayout, PdoLayoutError
+from bridge.cia402.profile import DriveStateMachine, State
 from bridge.timing import Mode
-from bridge.wire import WireCounters, count_unhandled, is_unsupported
+from bridge.wire import WireCounters, is_unsupported
 from plant_fmu.plant import PlantError, PlantFmu, PlantState
 from core.measurement import MeasurementStage
 
 log = logging.getLogger(__name__)
 
-ABORT_DEVICE_STATE = 0x08000022  # data cannot be transferred because of the present device state
-ABORT_VALUE_RANGE = 0x06090030
-EMCY_SOFTWARE = 0x6100  # "internal software": the plant FMU failed
 # TPDO-mappable process data: position in the tuple _send_tpdos builds at each SYNC
 _PROCESS_DATA = {cia402.POSITION_ACTUAL: 0, cia402.VELOCITY_ACTUAL: 1, cia402.STATUSWORD: 2, cia402.TORQUE_ACTUAL: 3}
 
@@ -89,7 +88,7 @@ class _Joint:
         self.last_rpdo = 0.0  # monotonic s (real time)
 
 
-class VirtualDrives:
+class VirtualDrives(DriveObjects):
     """The virtual drives of all joints over one bus, around one PlantFmu.
 
     bus: an open python-can bus (the caller owns it). plant: parameters set, reset here at NMT start.
@@ -127,13 +126,8 @@ class VirtualDrives:
         self._handlers: dict[int, callable] = {}
         self._own_ids: frozenset[int] = frozenset()
         self._was_operational = False
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
-        self._poll_lock = threading.Lock()
         self._sync_armed = False
         self._sync_timeout_s = config.timing.lockstep_sync_timeout_ms / 1e3
-        self._resume = threading.Event()
-        self._inline = False
         self._rebuild_tables()
 
     # --- life cycle ------------------------------------------------------------------------------
@@ -143,59 +137,7 @@ class VirtualDrives:
             jt.node.nmt.send_command(0x81)  # -> INITIALISING: sends the boot-up frame
             jt.node.nmt.send_command(0x80)  # -> PRE-OPERATIONAL: starts the heartbeat producer
 
-    def serve(self, stop: threading.Event | None = None, idle_timeout_s: float | None = None) -> None:
-        """Handle frames until stop is set (or, with idle_timeout_s, that long without a frame)."""
-        stop = stop or self._stop
-        last = time.monotonic()
-        while not stop.is_set():
-            if self.poll(0.05):
-                last = time.monotonic()
-            elif idle_timeout_s is not None and time.monotonic() - last > idle_timeout_s:
-                return
-
-    def start_thread(self) -> threading.Thread:
-        """Boot and serve in a thread of this process (in-process setups)."""
-        self.boot()
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._thread_loop, name="virtual-drives", daemon=True)
-        self._thread.start()
-        return self._thread
-
-    def _thread_loop(self) -> None:
-        while not self._stop.is_set():
-            with self._poll_lock:
-                if not self._inline:
-                    self.poll(0.005)
-                    continue
-            self._resume.wait(0.1)
-            self._resume.clear()
-
-    # In-process lockstep: the drives only ever answer what the master just sent, so the master's
-    # thread can run them itself between its sends and its receives (pump), sparing two thread
-    # hand-overs per period; the thread serves everything else (start-up SDO, after the safe stop).
-    def enter_inline(self) -> None:
-        self._inline = True
-        with self._poll_lock:  # the thread is out of poll() and will not poll again until resumed
-            pass
-
-    def pump(self) -> None:
-        """Handle every frame already queued, without waiting (inline mode)."""
-        while self.poll(0.0):
-            pass
-
-    def leave_inline(self) -> None:
-        self._inline = False
-        self._resume.set()
-
-    def stop_thread(self, timeout_s: float = 5.0) -> None:
-        self._stop.set()
-        self._resume.set()
-        if self._thread is not None:
-            self._thread.join(timeout_s)
-            self._thread = None
-
     def close(self) -> None:
-        self.stop_thread()
         for jt in self.joints:
             jt.node.nmt.stop_heartbeat()
 
@@ -211,13 +153,17 @@ class VirtualDrives:
             timeout_s = max(0.0, min(timeout_s, self._last_sync + self._sync_timeout_s - time.monotonic()))
         msg = self.bus.recv(timeout_s)
         if msg is not None:
-            self._handle(msg)
-        # (a SYNC just handled has moved _last_sync)
-        if self._sync_armed and time.monotonic() >= self._last_sync + self._sync_timeout_s:
-            self._sync_lost()
+            self.handle(msg)
+        self.check_watchdogs()  # (a SYNC just handled has moved _last_sync)
         return msg is not None
 
-    def _handle(self, msg: can.Message) -> None:
+    def check_watchdogs(self) -> None:
+        """The SYNC watchdog: drives with torque enabled fault when SYNC stays away too long."""
+        if self._sync_armed and time.monotonic() >= self._last_sync + self._sync_timeout_s:
+            self._sync_lost()
+
+    def handle(self, msg: can.Message) -> None:
+        """One frame (from poll(), or from a synchronous bus in the sender's thread)."""
         if is_unsupported(msg):
             self.report.wire.unsupported_frame += 1
             return
@@ -236,15 +182,15 @@ class VirtualDrives:
             log.debug("frame 0x%X %s refused: %s", msg.arbitration_id, msg.data.hex(), error)
 
     def _rebuild_tables(self) -> None:
-        handlers = {cia402.SYNC_ID: self._on_sync, cia402.NMT_ID: self._on_nmt}
+        handlers = {cob_ids.SYNC_ID: self._on_sync, cob_ids.NMT_ID: self._on_nmt}
         own = set()
         for jt in self.joints:
             n = jt.node.id
-            handlers[cia402.SDO_RX_BASE + n] = self._on_sdo_request
-            own.update((cia402.SDO_TX_BASE + n, cia402.HEARTBEAT_BASE + n, cia402.EMCY_BASE + n))
-            own.update(base + n for base in cia402.TPDO_BASE.values())
+            handlers[cob_ids.SDO_RX_BASE + n] = self._on_sdo_request
+            own.update((cob_ids.SDO_TX_BASE + n, cob_ids.HEARTBEAT_BASE + n, cob_ids.EMCY_BASE + n))
+            own.update(base + n for base in cob_ids.TPDO_BASE.values())
             own.update(layout.cob_id for layout, _, _ in jt.tpdos)
-            for base in cia402.RPDO_BASE.values():  # PDOs outside OPERATIONAL: not processed (CiA 301)
+            for base in cob_ids.RPDO_BASE.values():  # PDOs outside OPERATIONAL: not processed (CiA 301)
                 handlers.setdefault(base + n, self._drop)
             if jt.rpdo is not None and jt.node.nmt.state == "OPERATIONAL":
                 handlers[jt.rpdo.cob_id] = lambda msg, jt=jt: self._on_rpdo(jt, msg)
@@ -465,74 +411,6 @@ class VirtualDrives:
         jt.node.set_data(0x1001, 0, bytes([cia402.ERROR_REGISTER_COMMUNICATION]))
         jt.node.emcy.send(code, cia402.ERROR_REGISTER_COMMUNICATION)
         log.warning("drive %s (node %d): fault 0x%04X: %s", self.config.joints[jt.index].name, jt.node.id, code, text)
-
-    # --- object dictionary -------------------------------------------------------------------------
-    @staticmethod
-    def _od_value(node: canopen.LocalNode, index: int, subindex: int = 0):
-        od = node.object_dictionary[index]
-        if not isinstance(od, canopen.objectdictionary.ODVariable):
-            od = od[subindex]
-        return od.decode_raw(node.get_data(index, subindex))
-
-    def _on_sdo_read(self, j: int, index: int):
-        jt = self.joints[j]
-        if index == cia402.STATUSWORD:
-            return jt.machine.statusword(jt.limited)
-        if index == cia402.MODES_OF_OPERATION_DISPLAY:
-            return self._od_value(jt.node, cia402.MODES_OF_OPERATION)
-        if index == cia402.TORQUE_ACTUAL:
-            return self._applied[j]
-        if index in (cia402.POSITION_ACTUAL, cia402.VELOCITY_ACTUAL):  # as last sampled
-            return self._wire_state[index == cia402.VELOCITY_ACTUAL][j]
-        return None
-
-    def _on_sdo_write(self, j: int, index: int, data: bytes) -> None:
-        """Checks before canopen stores the value; an SdoAbortedError becomes the SDO abort."""
-        jt = self.joints[j]
-        if index == cia402.MODES_OF_OPERATION:
-            if struct.unpack("<b", data)[0] != cia402.MODE_CST:
-                raise SdoAbortedError(ABORT_VALUE_RANGE)  # this drive has CST only
-        elif index == cia402.MAX_TORQUE:
-            value = struct.unpack("<H", data)[0]
-            if not 1 <= value <= 32767:
-                raise SdoAbortedError(ABORT_VALUE_RANGE)
-            self._max_torque[j] = value
-        elif index == cia402.CONTROLWORD:
-            problem = self._apply_controlword(jt, struct.unpack("<H", data)[0])
-            if problem:
-                raise SdoAbortedError(ABORT_DEVICE_STATE)
-
-    def _apply_controlword(self, jt: _Joint, cw: int) -> str | None:
-        """Run the state machine on a controlword (SDO or RPDO); why enabling is refused, if it is."""
-        machine = jt.machine
-        if machine.state is State.OPERATION_ENABLED and cia402.is_enable_operation(cw):
-            machine.on_controlword(cw)  # the cyclic case: no transition
-            return None
-        if cia402.is_enable_operation(cw) and jt.machine.state in (State.SWITCHED_ON, State.READY_TO_SWITCH_ON):
-            problem = self._enable_problem(jt)
-            if problem:
-                log.warning("node %d refuses to enable operation: %s", jt.node.id, problem)
-                return problem
-        was_enabled = jt.machine.torque_enabled
-        jt.machine.on_controlword(cw)
-        if not jt.machine.torque_enabled:
-            self._zero(jt)
-        if jt.machine.torque_enabled != was_enabled:
-            self._arm_sync_watchdog()
-        return None
-
-    def _enable_problem(self, jt: _Joint) -> str | None:
-        if jt.node.nmt.state != "OPERATIONAL":
-            return "NMT state is not OPERATIONAL"
-        if self._od_value(jt.node, cia402.MODES_OF_OPERATION) != cia402.MODE_CST:
-            return "modes of operation 0x6060 is not 10 (CST)"
-        if not self._od_value(jt.node, cia402.CYCLE_PERIOD):
-            return "communication cycle period 0x1006 is 0"
-        if jt.rpdo is None:
-            return "no RPDO maps controlword 0x6040 and target torque 0x6071"
-        if not self._running:
-            return "the simulation is not running (the plant FMU could not be reset)"
-        return None
 
     # --- what the plant side knows ---------------------------------------------------------------
     def diagnostics(self) -> dict[str, np.ndarray | float]:
