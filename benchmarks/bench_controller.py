@@ -115,7 +115,7 @@ def check_same_torques(candidates: dict, states) -> None:
 def bench_two_joints(repetitions: int) -> None:
     arm, reference, options = TwoLinkArm.paper_nominal(), PaperReference(), SofntsmOptions()
     candidates = {
-        "Sofntsm, TwoLinkArm (two-joint fast path)": Sofntsm(arm, reference, options, DT),
+        "Sofntsm, TwoLinkArm (float-terms fast path)": Sofntsm(arm, reference, options, DT),
         "Sofntsm, generic n-joint path, same model": Sofntsm(ProtocolOnly(arm), reference, options, DT),
         "baseline: plain numpy transcription": PlainSofntsm(arm, reference, options, DT),
     }
@@ -123,7 +123,7 @@ def bench_two_joints(repetitions: int) -> None:
     check_same_torques(candidates, states)
     medians = report("n = 2, paper arm (eq. 22), reference eq. 23, Table 2 gains",
                      time_steps(candidates, states, repetitions))
-    fast = medians["Sofntsm, TwoLinkArm (two-joint fast path)"]
+    fast = medians["Sofntsm, TwoLinkArm (float-terms fast path)"]
     verdict = "met" if fast <= TARGET_N2_US else "MISSED"
     print(f"  target: median <= {TARGET_N2_US:.0f} us: {verdict} ({fast:.2f} us); "
           f"{medians['baseline: plain numpy transcription'] / fast:.1f}x faster than the baseline")

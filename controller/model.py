@@ -38,3 +38,21 @@ class RobotModel(Protocol):
     def h_dot(self, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray) -> np.ndarray:
         """d/dt (C q' + G) along the motion (n,), N m/s."""
         ...
+
+    def joint_positions(self, q: np.ndarray) -> np.ndarray:
+        """The chain's points for q (n,) or for samples q (m, n), m, in the base frame: (n + 1, 3)
+        or (m, n + 1, 3), from the base through the joints to the flange (where the payload sits).
+        A planar arm keeps z = 0."""
+        ...
+
+
+class FloatTerms(Protocol):
+    """An optional capability of a RobotModel: every term one control step needs, on plain floats,
+    which spares the controllers numpy's per-call cost (several times the arithmetic at n = 2)."""
+
+    n_joints: int
+
+    def terms(self, q: list[float], qdot: list[float], qddot: list[float]) -> tuple[float, ...]:
+        """M, h, dM/dt and dh/dt at one state, flat: M's upper triangle row by row (n (n + 1) / 2
+        values), h (n), dM/dt's upper triangle, dh/dt (n); units as in RobotModel."""
+        ...

@@ -21,11 +21,10 @@ import numpy as np
 
 from controller import validation
 from controller.acceleration import EstimatorName, make_acceleration_estimator
-from controller.model import RobotModel
+from controller.model import FloatTerms, RobotModel
 from controller.reference import Reference
 from controller.terminal_sliding import TerminalLambda
 from controller.tracking import TrackingController
-from controller.two_link import TwoLinkArm
 
 InitialTorque = Literal["zero", "static_equivalent"]
 
@@ -125,8 +124,8 @@ class Sofntsm(TrackingController):
             filter_time_constant_s=options.acceleration_filter_time_constant_s,
             levant_lipschitz=options.levant_lipschitz,
         )
-        # Fast path: the analytic two-link arm gives every model term as floats at once.
-        self._two_link = model if isinstance(model, TwoLinkArm) else None
+        # Fast path: a model that gives all its terms as floats at once (controller.model.FloatTerms).
+        self._float_terms = getattr(model, "terms", None)
         self._tau: list[float] = [0.0] * n
         self._v_hat: list[float] = [0.0, 0.0, 0.0]
         self._last: tuple | None = None  # what signals() reports, kept raw
@@ -176,8 +175,8 @@ class Sofntsm(TrackingController):
         # The model part of (13): d/dt(C0 q' + G0) - M0 (d/dt M0^-1)(tau - h0) + M0 w,
         # with -M0 (d/dt M0^-1) = M0' M0^-1.
         tau = self._tau
-        if self._two_link is not None:
-            tau_dot = _torque_rate_two_link(self._two_link, q_l, qdot_l, qddot_l, tau, w)
+        if self._float_terms is not None:
+            tau_dot = _torque_rate_from_terms(self._float_terms(q_l, qdot_l, qddot_l), tau, w)
         else:
             tau_dot = _torque_rate(self.model, q, qdot, qddot_est, tau, w)
 
@@ -223,17 +222,56 @@ def _torque_rate(
     return rate.tolist()
 
 
-def _torque_rate_two_link(
-    arm: TwoLinkArm, q: list[float], qdot: list[float], qddot: list[float],
-    tau: list[float], w: list[float],
-) -> list[float]:
-    """_torque_rate for the analytic two-link arm on floats (2x2 algebra written out)."""
-    m11, m12, m22, h1, h2, md11, md12, md22, hd1, hd2 = arm.terms(*q, *qdot, *qddot)
-    r1, r2 = tau[0] - h1, tau[1] - h2
-    det = m11 * m22 - m12 * m12
-    a1, a2 = (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det  # M0^-1 (tau - h0)
-    w1, w2 = w
-    return [
-        hd1 + md11 * a1 + md12 * a2 + m11 * w1 + m12 * w2,
-        hd2 + md12 * a1 + md22 * a2 + m12 * w1 + m22 * w2,
-    ]
+def _torque_rate_from_terms(terms: tuple[float, ...], tau: list[float], w: list[float]) -> list[float]:
+    """_torque_rate from FloatTerms.terms on floats: M0^-1 (tau - h0) in closed form for two joints
+    (where a loop would cost more than the arithmetic), by Cholesky for any other n."""
+    n = len(tau)
+    packed = n * (n + 1) // 2
+    if n == 2:
+        m11, m12, m22, h1, h2, md11, md12, md22, hd1, hd2 = terms
+        r1, r2 = tau[0] - h1, tau[1] - h2
+        det = m11 * m22 - m12 * m12
+        a1, a2 = (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det  # M0^-1 (tau - h0)
+        w1, w2 = w
+        return [
+            hd1 + md11 * a1 + md12 * a2 + m11 * w1 + m12 * w2,
+            hd2 + md12 * a1 + md22 * a2 + m12 * w1 + m22 * w2,
+        ]
+    inertia = _unpacked(terms[:packed], n)
+    h = terms[packed:packed + n]
+    inertia_rate = _unpacked(terms[packed + n:2 * packed + n], n)
+    h_rate = terms[2 * packed + n:]
+    a = _cholesky_solve(inertia, [x - y for x, y in zip(tau, h)])
+    return [hd + _dot(md, a) + _dot(m, w) for hd, md, m in zip(h_rate, inertia_rate, inertia)]
+
+
+def _unpacked(upper: tuple[float, ...], n: int) -> list[list[float]]:
+    """The symmetric (n, n) matrix of its upper triangle given row by row."""
+    rows = [[0.0] * n for _ in range(n)]
+    k = 0
+    for i in range(n):
+        for j in range(i, n):
+            rows[i][j] = rows[j][i] = upper[k]
+            k += 1
+    return rows
+
+
+def _dot(x: list[float], y: list[float]) -> float:
+    return sum(a * b for a, b in zip(x, y))
+
+
+def _cholesky_solve(matrix: list[list[float]], rhs: list[float]) -> list[float]:
+    """x with matrix x = rhs, matrix symmetric positive definite (an inertia matrix)."""
+    n = len(rhs)
+    lower = [[0.0] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i + 1):
+            residual = matrix[i][j] - sum(lower[i][k] * lower[j][k] for k in range(j))
+            lower[i][j] = math.sqrt(residual) if i == j else residual / lower[j][j]
+    y = [0.0] * n
+    for i in range(n):
+        y[i] = (rhs[i] - sum(lower[i][k] * y[k] for k in range(i))) / lower[i][i]
+    x = [0.0] * n
+    for i in reversed(range(n)):
+        x[i] = (y[i] - sum(lower[k][i] * x[k] for k in range(i + 1, n))) / lower[i][i]
+    return x

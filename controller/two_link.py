@@ -96,11 +96,12 @@ class TwoLinkArm:
             float(qdot[0]), float(qdot[1]), float(qddot[0]), float(qddot[1]),
         ))
 
-    def terms(
-        self, q1: float, q2: float, qd1: float, qd2: float, qdd1: float, qdd2: float
-    ) -> tuple[float, ...]:
-        """M, h, dM/dt and dh/dt at one state as plain floats, for the two-joint fast
-        path of the controllers: (m11, m12, m22, h1, h2, md11, md12, md22, hd1, hd2)."""
+    def terms(self, q: list[float], qdot: list[float], qddot: list[float]) -> tuple[float, ...]:
+        """M, h, dM/dt and dh/dt at one state as plain floats (controller.model.FloatTerms):
+        (m11, m12, m22, h1, h2, md11, md12, md22, hd1, hd2)."""
+        q1, q2 = q
+        qd1, qd2 = qdot
+        qdd1, qdd2 = qddot
         s1, s2, c2 = math.sin(q1), math.sin(q2), math.cos(q2)
         s12, c12 = math.sin(q1 + q2), math.cos(q1 + q2)
         cq1, cq2 = self._coriolis_times_qdot(s2, qd1, qd2)
@@ -111,3 +112,14 @@ class TwoLinkArm:
             *self._inertia_rate(s2, qd2),
             *self._bias_rate(s1, c2, s2, s12, qd1, qd2, qdd1, qdd2),
         )
+
+    def joint_positions(self, q: np.ndarray) -> np.ndarray:
+        """Base (joint 1), elbow (joint 2) and tip (m2) for q (2,) or samples (m, 2), m: (3, 3) or
+        (m, 3, 3), in the arm's plane (z = 0), x along q = 0, q1 from the x-axis, q2 relative to link 1."""
+        q = np.asarray(q, dtype=float)
+        q1, q12 = q[..., 0], q[..., 0] + q[..., 1]
+        points = np.zeros(q.shape[:-1] + (3, 3))
+        points[..., 1, 0], points[..., 1, 1] = self.l1 * np.cos(q1), self.l1 * np.sin(q1)
+        points[..., 2, 0] = points[..., 1, 0] + self.l2 * np.cos(q12)
+        points[..., 2, 1] = points[..., 1, 1] + self.l2 * np.sin(q12)
+        return points

@@ -73,6 +73,11 @@ class UrdfModel:
         self._zero = np.zeros(self.n_joints)
         self._lower = np.tril_indices(self.n_joints, -1)
 
+    def __reduce__(self):
+        # Pickled as its file (a pinocchio.Data and the module do not pickle): what a process
+        # writing a trace needs to draw the arm.
+        return type(self), (self.path.resolve(),)
+
     @property
     def pinocchio_model(self):
         """The pinocchio.Model, armature included (do not modify)."""
@@ -104,3 +109,19 @@ class UrdfModel:
             self._model, self._data, q, qdot, self._zero
         )
         return dh_dq @ qdot + dh_dqdot @ qddot
+
+    def joint_positions(self, q: np.ndarray) -> np.ndarray:
+        """Joint origins 1..n (Pinocchio's placements oMi) and the flange for q (n,) or samples
+        (m, n), m, world frame: (n + 1, 3) or (m, n + 1, 3). URDF gives no link its length: the
+        flange is taken where the last link's mass sits (its centre of mass; the payload of a
+        point-mass arm)."""
+        q = np.asarray(q, dtype=float)
+        samples = q.reshape(-1, self.n_joints)
+        points = np.empty((len(samples), self.n_joints + 1, 3))
+        flange = self._model.inertias[self.n_joints].lever
+        for k, qk in enumerate(samples):
+            self._pin.forwardKinematics(self._model, self._data, qk)
+            for j in range(1, self.n_joints + 1):
+                points[k, j - 1] = self._data.oMi[j].translation
+            points[k, -1] = self._data.oMi[self.n_joints].act(flange)
+        return points.reshape(q.shape[:-1] + (self.n_joints + 1, 3))

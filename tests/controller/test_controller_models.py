@@ -108,7 +108,7 @@ def test_h_is_C_qdot_plus_G(make_model):
 def test_fast_terms_match_array_methods():
     arm = dataclasses.replace(TwoLinkArm.paper_nominal(), m1=0.5, m2=1.5)
     for q, qdot, qddot in random_states(2, 20):
-        terms = arm.terms(*q, *qdot, *qddot)
+        terms = arm.terms(q.tolist(), qdot.tolist(), qddot.tolist())
         inertia, m_rate = arm.M(q), arm.M_dot(q, qdot)
         expected = (inertia[0, 0], inertia[0, 1], inertia[1, 1], *arm.h(q, qdot),
                     m_rate[0, 0], m_rate[0, 1], m_rate[1, 1], *arm.h_dot(q, qdot, qddot))
@@ -131,3 +131,55 @@ def test_missing_pinocchio_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "pinocchio", None)  # makes `import pinocchio` fail
     with pytest.raises(ImportError, match=r"sofntsm-hil\[urdf\]"):
         UrdfModel(PAPER_URDF)
+
+
+def test_two_link_chain_points_by_hand():
+    arm = dataclasses.replace(TwoLinkArm.paper_nominal(), l1=1.0, l2=0.85)
+    poses = np.array([[0.0, 0.0], [math.pi / 2, 0.0], [0.0, math.pi / 2], [math.pi, -math.pi / 2]])
+    elbows = [(1.0, 0.0), (0.0, 1.0), (1.0, 0.0), (-1.0, 0.0)]
+    tips = [(1.85, 0.0), (0.0, 1.85), (1.0, 0.85), (-1.0, 0.85)]
+    points = arm.joint_positions(poses)
+    assert points.shape == (4, 3, 3)
+    for k in range(len(poses)):
+        np.testing.assert_allclose(points[k], [(0, 0, 0), (*elbows[k], 0), (*tips[k], 0)], atol=1e-12)
+        np.testing.assert_array_equal(arm.joint_positions(poses[k]), points[k])  # one sample alike
+
+
+@needs_pinocchio
+def test_urdf_chain_points_are_pinocchios_placements():
+    import pinocchio as pin
+
+    model = urdf_model(SIX_JOINT_URDF)
+    reference = pin.buildModelFromUrdf(str(SIX_JOINT_URDF))
+    data = reference.createData()
+    samples = np.random.default_rng(4).uniform(-math.pi, math.pi, (5, 6))
+    points = model.joint_positions(samples)
+    assert points.shape == (5, 7, 3)
+    for qk, chain in zip(samples, points):
+        pin.forwardKinematics(reference, data, qk)
+        pin.updateFramePlacements(reference, data)
+        for j, name in enumerate(model.joint_names):
+            np.testing.assert_allclose(chain[j], data.oMf[reference.getFrameId(name)].translation, atol=1e-12)
+        flange = data.oMf[reference.getFrameId("flange")]  # the last link; its mass 0.04 m along its x
+        np.testing.assert_allclose(chain[-1], flange.act(np.array([0.04, 0.0, 0.0])), atol=1e-12)
+
+
+@needs_pinocchio
+def test_urdf_two_link_chain_is_the_analytic_one_in_its_plane():
+    """two_link_paper.urdf turns the arm's plane onto world x-z (its y up is world z)."""
+    analytic, urdf = TwoLinkArm.paper_nominal(), urdf_model(PAPER_URDF)
+    q = np.random.default_rng(5).uniform(-math.pi, math.pi, (20, 2))
+    planar, spatial = analytic.joint_positions(q), urdf.joint_positions(q)
+    np.testing.assert_allclose(spatial[..., [0, 2]], planar[..., :2], atol=1e-12)
+    np.testing.assert_allclose(spatial[..., 1], 0.0, atol=1e-12)
+
+
+@needs_pinocchio
+def test_a_urdf_model_pickles_as_its_file():
+    import pickle
+
+    model = urdf_model(SIX_JOINT_URDF)
+    copy = pickle.loads(pickle.dumps(model))
+    q = np.linspace(-1.0, 1.0, 6)
+    np.testing.assert_array_equal(copy.M(q), model.M(q))
+    np.testing.assert_array_equal(copy.joint_positions(q), model.joint_positions(q))

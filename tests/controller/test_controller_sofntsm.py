@@ -153,6 +153,61 @@ def test_generic_path_matches_fast_path(options):
     np.testing.assert_allclose(generic, fast, rtol=1e-10, atol=1e-10)
 
 
+class WithFloatTerms(ProtocolOnly):
+    """Any model offering controller.model.FloatTerms, terms taken from its array methods (and counted)."""
+
+    def __init__(self, model):
+        super().__init__(model)
+        self.calls = 0
+
+    def terms(self, q, qdot, qddot):
+        self.calls += 1
+        q, qdot, qddot = np.array(q), np.array(qdot), np.array(qddot)
+        upper = np.triu_indices(self.n_joints)
+        return (*self.M(q)[upper], *self.h(q, qdot), *self.M_dot(q, qdot)[upper], *self.h_dot(q, qdot, qddot))
+
+
+class Swing:
+    """q_i = 0.3 + 0.4 sin(w_i t) for any joint count."""
+
+    def __init__(self, n_joints):
+        self.n_joints, self.w = n_joints, np.linspace(1.0, 2.9, n_joints)
+
+    def __call__(self, t):
+        s, c, w = np.sin(self.w * t), np.cos(self.w * t), self.w
+        return ReferenceSample(0.3 + 0.4 * s, 0.4 * w * c, -0.4 * w**2 * s, -0.4 * w**3 * c)
+
+
+def swing_torques(controller, n, steps=300):
+    rng = np.random.default_rng(6)
+    freq = rng.uniform(0.5, 3.0, n)
+    controller.reset(0.0, np.full(n, 0.3), np.zeros(n))
+    return np.array([controller.step(k * DT, 0.3 + 0.4 * np.sin(freq * k * DT), 0.4 * freq * np.cos(freq * k * DT))
+                     for k in range(steps)])
+
+
+def test_any_model_offering_float_terms_takes_the_fast_path():
+    arm, reference = TwoLinkArm.paper_nominal(), PaperReference()
+    model = WithFloatTerms(arm)
+    offered = torques(Sofntsm(model, reference, SofntsmOptions(), DT))
+    assert model.calls > 0
+    np.testing.assert_allclose(offered, torques(Sofntsm(ProtocolOnly(arm), reference, SofntsmOptions(), DT)),
+                               rtol=1e-10, atol=1e-10)
+
+
+def test_float_terms_of_six_joints_give_the_generic_law():
+    pytest.importorskip("pinocchio", reason="pinocchio not importable: pip install sofntsm-hil[urdf]")
+    from controller.urdf_model import UrdfModel
+
+    urdf = UrdfModel(PAPER_URDF.with_name("six_joint_arm.urdf"))
+    options = SofntsmOptions(k1=(3.0,) * 6, k2=(3.0,) * 6, alpha=(5.0,) * 6, beta=(50.0,) * 6)
+    model = WithFloatTerms(urdf)
+    offered = swing_torques(Sofntsm(model, Swing(6), options, DT), 6)
+    assert model.calls > 0
+    generic = swing_torques(Sofntsm(urdf, Swing(6), options, DT), 6)
+    np.testing.assert_allclose(offered, generic, rtol=1e-9, atol=1e-9)
+
+
 def test_urdf_model_drives_the_same_law():
     pytest.importorskip("pinocchio", reason="pinocchio not importable: pip install sofntsm-hil[urdf]")
     from controller.urdf_model import UrdfModel
