@@ -22,7 +22,7 @@ import numpy as np
 
 from core.events import Event
 from core.metrics import JointMetrics, RunMetrics, format_markdown_table
-from sofntsm.rerun_log import (COMPARISON_FIGURES, GHOST_COLOR, PAPER_FIGURES, UNITS, Figure, component_labels,
+from sofntsm.figures import (COMPARISON_FIGURES, GHOST_COLOR, PAPER_FIGURES, UNITS, Figure, component_labels,
                                controller_color, event_rows, figure_panels, series_colors, series_name,
                                unplaced_signals)
 

@@ -5,21 +5,21 @@ CSV.
 
 Forked rather than started afresh: a fresh interpreter would import numpy and the rest again, and
 two processes importing at once slow each other down (measured here: a fresh child cost a
-`sofntsm run --bus direct` +13 %, a forked one +5 %). POSIX only (os.fork); FORK_AVAILABLE says
-whether this platform has it."""
+`sofntsm run --bus direct` +13 %, a forked one +5 %). One multiprocessing Process of the "fork"
+context and a Pipe (rather than a one-worker ProcessPoolExecutor, which cannot end a worker in the
+middle of a job before Python 3.14). POSIX only; FORK_AVAILABLE says whether this platform has it."""
 
 from __future__ import annotations
 
 import contextlib
-import os
+import multiprocessing
 import pickle
 import signal
-import sys
 import threading
 from collections.abc import Callable
 from pathlib import Path
 
-FORK_AVAILABLE = hasattr(os, "fork")
+FORK_AVAILABLE = "fork" in multiprocessing.get_all_start_methods()
 
 
 def trace_writer(traced: bool, target: str | None, mode: str) -> "contextlib.AbstractContextManager":
@@ -28,7 +28,7 @@ def trace_writer(traced: bool, target: str | None, mode: str) -> "contextlib.Abs
     computes. A null context (None) where the caller writes the trace in its own process: beside a
     real-time run (its wall time is the clock's anyway, and a busy neighbour costs it deadlines), to
     a viewer, or where there is no fork; and when there is no trace at all (traced False)."""
-    from sofntsm.rerun_log import is_viewer
+    from sofntsm.rerun_sink import is_viewer
 
     forked = traced and not is_viewer(target or "") and mode != "realtime" and FORK_AVAILABLE
     return ForkedTraceWriter() if forked else contextlib.nullcontext()
@@ -59,26 +59,12 @@ class ForkedTraceWriter:
     the run folder is published; leave the `with` block (or cancel()) in any case."""
 
     def __init__(self) -> None:
-        job_read, job_write = os.pipe()
-        error_read, error_write = os.pipe()
-        for stream in (sys.stdout, sys.stderr):  # not printed twice by the child
-            stream.flush()
-        self._pid = os.fork()
-        if self._pid == 0:  # the child; it never returns from here
-            code = 1
-            try:
-                os.close(job_write)
-                os.close(error_read)
-                signal.signal(signal.SIGINT, signal.SIG_DFL)  # Ctrl-C ends it, no traceback
-                code = _write_trace(job_read, error_write)
-            finally:
-                os._exit(code)
-        os.close(job_read)
-        os.close(error_write)
-        self._jobs = os.fdopen(job_write, "wb")
-        self._errors = os.fdopen(error_read, "rb")
+        self._jobs, child_end = multiprocessing.Pipe()
+        self._child = multiprocessing.get_context("fork").Process(
+            target=_write_trace, args=(child_end,), name="trace-writer", daemon=True)
+        self._child.start()
+        child_end.close()
         self._feeder: threading.Thread | None = None
-        self._exit_code: int | None = None
         self._to: Path | None = None
 
     def send(self, run, to: Path) -> Callable[[], None]:
@@ -99,51 +85,49 @@ class ForkedTraceWriter:
 
     def _send(self, to: Path | None, job: tuple[str, dict] | None) -> Callable[[], None]:
         self._to = None if to is None else Path(to)
+        try:  # the nominal model goes along to draw the arm in the child, if it pickles
+            payload = pickle.dumps(job, protocol=pickle.HIGHEST_PROTOCOL)
+        except (pickle.PicklingError, TypeError, AttributeError):
+            from sofntsm.rerun_log import with_arm_poses
+
+            payload = pickle.dumps((job[0], with_arm_poses(*job)), protocol=pickle.HIGHEST_PROTOCOL)
         # From a thread: the child may still be importing rerun, and a pipe holds 64 kB of the ~2 MB job
-        self._feeder = threading.Thread(target=self._feed, args=(pickle.dumps(job, protocol=pickle.HIGHEST_PROTOCOL),),
-                                        name="trace-writer-feed", daemon=True)
+        self._feeder = threading.Thread(target=self._feed, args=(payload,), name="trace-writer-feed", daemon=True)
         self._feeder.start()
         return self.wait
 
-    def _feed(self, job: bytes) -> None:
-        try:
-            with self._jobs:
-                self._jobs.write(job)
-        except OSError:  # the child is gone: wait() reports what it said
-            pass
+    def _feed(self, payload: bytes) -> None:
+        with contextlib.suppress(OSError):  # the child is gone: wait() reports what it said
+            self._jobs.send_bytes(payload)
 
     def wait(self) -> None:
         """Until the child has written the trace; TraceWriterError with its message if it could not."""
-        if self._feeder is not None:
+        if self._feeder is None:
+            self._feed(pickle.dumps(None))  # nothing sent: the child stops
+        else:
             self._feeder.join()
-        self._jobs.close()  # nothing sent: the child stops
-        with self._errors:
-            error = self._errors.read().decode(errors="replace").strip()
-        if self._reap() != 0:
-            raise TraceWriterError(f"writing the Rerun trace failed: {error or 'no message'}")
+        try:
+            error = self._jobs.recv()
+        except EOFError:  # it ended without a word
+            error = "the writer ended without a word"
+        self._child.join()
+        if error is not None:
+            raise TraceWriterError(f"writing the Rerun trace failed: {error}")
 
     def cancel(self) -> None:
         """End the child if it still runs (the run failed before its trace was written), and remove
         what it had begun writing; the child was started here, so it is ours to end."""
-        if self._exit_code is None:
-            try:
-                os.kill(self._pid, signal.SIGKILL)
-            except ProcessLookupError:  # it has ended, not yet reaped
-                pass
-            self._reap()
+        if self._child.exitcode is None:
+            self._child.kill()
+            self._child.join()
             if self._to is not None:
-                from sofntsm.rerun_log import partial_path
+                from sofntsm.rerun_sink import partial_path
 
                 partial_path(self._to).unlink(missing_ok=True)
         if self._feeder is not None:
             self._feeder.join()
         self._jobs.close()
-        self._errors.close()
-
-    def _reap(self) -> int:
-        if self._exit_code is None:
-            self._exit_code = os.waitstatus_to_exitcode(os.waitpid(self._pid, 0)[1])
-        return self._exit_code
+        self._child.close()
 
     def __enter__(self) -> "ForkedTraceWriter":
         return self
@@ -152,22 +136,23 @@ class ForkedTraceWriter:
         self.cancel()
 
 
-def _write_trace(job_fd: int, error_fd: int) -> int:
-    """The child's work: import rerun (what overlaps the parent's run), then log the job it is sent."""
-    with os.fdopen(error_fd, "wb") as errors:
-        try:
-            import rerun  # noqa: F401
+def _write_trace(jobs) -> None:
+    """The child's work: import rerun (what overlaps the parent's run), then log the job it is sent
+    and answer None, or the failure's message (the parent owns the run folder and reports it)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # Ctrl-C ends it, no traceback
+    try:
+        import rerun  # noqa: F401
 
-            from sofntsm.rerun_log import log_comparison, log_run
+        from sofntsm.rerun_log import log_comparison, log_run
 
-            with os.fdopen(job_fd, "rb") as jobs:
-                job = pickle.load(jobs)
-            if job is not None:
-                kind, arguments = job
-                {"run": log_run, "comparison": log_comparison}[kind](**arguments)
-            return 0
-        except EOFError:  # the parent went away before sending
-            return 0
-        except BaseException as error:  # reported by the parent, which owns the run folder
-            errors.write(f"{type(error).__name__}: {error}".encode())
-            return 1
+        job = pickle.loads(jobs.recv_bytes())
+        if job is not None:
+            kind, arguments = job
+            {"run": log_run, "comparison": log_comparison}[kind](**arguments)
+        answer = None
+    except EOFError:  # the parent went away before sending
+        return
+    except BaseException as error:
+        answer = f"{type(error).__name__}: {error}"
+    with contextlib.suppress(OSError):
+        jobs.send(answer)

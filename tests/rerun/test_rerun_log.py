@@ -4,18 +4,21 @@ for sample, on sim_time; the arm, the events, the wall-clock series and the blue
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from core.events import Event
 from sofntsm.rerun_log import log_comparison, log_run, write_comparison_rrd, write_run_rrd
+from controller.two_link import TwoLinkArm
 from core.trace import Trace
 from tests.rerun.rrd import blueprint_views, entity_paths, entity_rows, scalar_series, static_components
 
 DT = 1e-3  # s
 N = 700
-LOAD_STEP = 300  # m2 changes at this sample
+LOAD_STEP = 300  # m2_actual changes at this sample
+ARM = TwoLinkArm(m1=0.5, m2=1.5, l1=1.0, l2=0.85, J1=5.0, J2=5.0)
 
 
 def synthetic_trace(seed: int, n: int = N, **fixed: np.ndarray) -> Trace:
@@ -32,7 +35,7 @@ def synthetic_trace(seed: int, n: int = N, **fixed: np.ndarray) -> Trace:
             "e": rng.normal(size=2), "edot": rng.normal(size=2),
             "s": rng.normal(size=2), "sigma": rng.normal(size=2), "v_hat": rng.uniform(size=3),
             "qddot_est": rng.normal(size=2), "qddot_true": rng.normal(size=2),
-            "m2": 1.5 if k < LOAD_STEP else 2.0,
+            "m2_actual": 1.5 if k < LOAD_STEP else 2.0,
             "lambda": rng.normal(size=2),  # a controller internal no figure names
         }
         values.update({name: rows[k] for name, rows in fixed.items()})
@@ -54,7 +57,7 @@ def rrd(trace, tmp_path_factory):
     events = [Event(0.1234, "deadline miss: period 123 late by 0.4 ms", "warning"), Event(0.65, "safe stop: drive 2 fault", "error"),
               Event(float(trace["t"][LOAD_STEP]), "load change: m2 1.5 kg -> 2 kg")]
     path = tmp_path_factory.mktemp("run") / "trace.rrd"
-    written = log_run(trace, events, to=path, scenario="synthetic", controller="sofntsm", link_lengths_m=(1.0, 0.85))
+    written = log_run(trace, events, to=path, scenario="synthetic", controller="sofntsm", arm=ARM.joint_positions)
     assert written == path
     return path
 
@@ -71,9 +74,9 @@ def test_logged_values_are_the_trace_sample_for_sample(rrd, trace, entity, signa
 
 
 def test_a_scalar_signal_is_one_entity(rrd, trace):
-    t_ns, values = scalar_series(rrd, "/m2")
+    t_ns, values = scalar_series(rrd, "/m2_actual")
     np.testing.assert_array_equal(t_ns, expected_ns(trace["t"]))
-    np.testing.assert_array_equal(values, trace["m2"])
+    np.testing.assert_array_equal(values, trace["m2_actual"])
 
 
 def test_sim_time_lands_on_whole_nanoseconds(tmp_path):
@@ -110,14 +113,14 @@ def test_events_are_the_runs_own_none_derived_from_the_trace(tmp_path, trace):
 
 
 def test_the_arm_is_drawn_per_sample_from_forward_kinematics(tmp_path):
-    l1, l2 = 1.0, 0.85
+    l1, l2 = ARM.l1, ARM.l2
     poses = np.array([[0.0, 0.0], [math.pi / 2, 0.0], [0.0, math.pi / 2], [math.pi, -math.pi / 2]])
     # Planar arm, q1 from the x-axis, q2 relative; the 2-D view's y points down, so y is stored negated.
     elbows = [(l1, 0.0), (0.0, -l1), (l1, 0.0), (-l1, 0.0)]
     tips = [(l1 + l2, 0.0), (0.0, -(l1 + l2)), (l1, -l2), (-l1, -l2)]
     desired = np.zeros_like(poses)
     trace = synthetic_trace(seed=2, n=len(poses), q_true=poses, q_desired=desired)
-    log_run(trace, to=tmp_path / "arm.rrd", link_lengths_m=(l1, l2))
+    log_run(trace, to=tmp_path / "arm.rrd", arm=ARM.joint_positions)
 
     actual = entity_rows(tmp_path / "arm.rrd", "/arm/actual")
     assert actual["sim_time"] == expected_ns(trace["t"]).tolist()
@@ -133,7 +136,7 @@ def test_the_arm_is_drawn_per_sample_from_forward_kinematics(tmp_path):
     assert alpha["desired"] < alpha["actual"]
 
 
-def test_no_arm_without_link_lengths(tmp_path, trace):
+def test_no_arm_without_a_model(tmp_path, trace):
     log_run(trace, to=tmp_path / "r.rrd")
     assert not any(path.startswith("/arm") for path in entity_paths(tmp_path / "r.rrd"))
 
@@ -181,7 +184,7 @@ def test_comparison_records_each_controller_beside_the_others(tmp_path):
     traces = {"sofntsm": synthetic_trace(seed=4), "mobayen": synthetic_trace(seed=5)}
     load = [Event(float(traces["sofntsm"]["t"][LOAD_STEP]), "load change: m2 1.5 kg -> 2 kg")]
     path = log_comparison({name: (trace, load) for name, trace in traces.items()}, tmp_path / "compare.rrd",
-                          scenario="synthetic", link_lengths_m=(1.0, 0.85))
+                          scenario="synthetic", arm=ARM.joint_positions)
     for name, trace in traces.items():
         t_ns, q1 = scalar_series(path, f"/{name}/q/1")
         np.testing.assert_array_equal(t_ns, expected_ns(trace["t"]))
@@ -223,3 +226,48 @@ def test_a_real_run_of_the_paper_scenario(tmp_path, fmu3):
         np.testing.assert_array_equal(tau1, run.result.trace["tau"][:, 0])
     _, gamma = scalar_series(compare, "/mobayen/gamma_hat/1")  # a controller's own signal, logged generically
     np.testing.assert_array_equal(gamma, runs["mobayen"].result.trace["gamma_hat"][:, 0])
+
+
+SIX_JOINT_URDF = Path(__file__).resolve().parents[2] / "controller" / "models" / "six_joint_arm.urdf"
+
+
+def six_joint_trace(n: int = 40) -> Trace:
+    rng = np.random.default_rng(7)
+    trace = Trace(n)
+    for k in range(n):
+        trace.record(k, {"t": k * DT, "q": rng.normal(size=6), "q_desired": rng.normal(size=6),
+                         "q_true": rng.uniform(-math.pi, math.pi, 6), "tau": rng.normal(size=6),
+                         "e": rng.normal(size=6), "s": rng.normal(size=6), "v_hat": rng.uniform(size=3)})
+    return trace
+
+
+def test_six_joints_get_six_panels_and_a_spatial_arm_at_pinocchios_placements(tmp_path):
+    pin = pytest.importorskip("pinocchio", reason="pinocchio not importable: pip install sofntsm-hil[urdf]")
+    from controller.urdf_model import UrdfModel
+
+    trace = six_joint_trace()
+    path = log_run(trace, to=tmp_path / "six.rrd", arm=UrdfModel(SIX_JOINT_URDF).joint_positions)
+    names = [view["name"] for view in blueprint_views(path)]
+    for figure in ("Fig. 3 Position tracking", "Fig. 5 Position tracking errors", "Fig. 6 Control torques",
+                   "Fig. 7 Sliding surfaces s"):
+        assert sorted(name for name in names if name.startswith(figure + ", joint")) == \
+            [f"{figure}, joint {j}" for j in range(1, 7)]
+    assert "3D" in {view["class"] for view in blueprint_views(path)}
+    _, tau6 = scalar_series(path, "/tau/6")
+    np.testing.assert_array_equal(tau6, trace["tau"][:, 5])
+
+    model = pin.buildModelFromUrdf(str(SIX_JOINT_URDF))
+    data = model.createData()
+    actual = entity_rows(path, "/arm/actual")
+    assert actual["sim_time"] == expected_ns(trace["t"]).tolist()
+    for q, strips in zip(trace["q_true"], actual["LineStrips3D:strips"]):
+        pin.forwardKinematics(model, data, q)
+        joints = [data.oMi[j].translation for j in range(1, 7)]
+        assert len(strips) == 1 and len(strips[0]) == 7
+        np.testing.assert_allclose(strips[0][:6], joints, atol=1e-6)  # float32 in the file
+
+
+def test_arm_points_of_the_wrong_length_are_refused(tmp_path, trace):
+    with pytest.raises(ValueError, match="actual arm has points of shape"):
+        log_run(trace, to=tmp_path / "r.rrd", arm={"actual": np.zeros((3, 3, 3))})
+    assert list(tmp_path.iterdir()) == []
