@@ -63,6 +63,13 @@ class Trace:
                     flat[f"{name}{j + 1}"] = values[:, j]
         return flat
 
+    def write_npz(self, path: Path) -> None:
+        """Every signal with its shape, by name (numpy.load reads it back); never half-written."""
+        partial = path.with_name(path.name + ".partial")
+        with open(partial, "wb") as out:
+            np.savez(out, **self.signals)
+        os.replace(partial, path)
+
     def write_csv(self, path: Path) -> None:
         """Written to a temporary file and moved into place: never half-written."""
         columns = self.columns()

@@ -2,8 +2,9 @@
 Rerun blueprint (the paper's Figs 3-8, or Figs 12-14 for a comparison) and the metrics as Markdown
 tables in Table 4's layout.
 
-A run folder holds trace.csv (flat columns, as core.trace.Trace.columns names them: t, q1, q2,
-q_desired1, ..., m2) and metrics.json ({"controller", "scenario", "events": [{"t_s", "text"}],
+A run folder holds trace.npz (every signal with its shape, core.trace.Trace.write_npz; folders
+written before it have only trace.csv, flat columns as core.trace.Trace.columns names them: t, q1,
+q2, q_desired1, ..., m2) and metrics.json ({"controller", "scenario", "events": [{"t_s", "text"}],
 "metrics": RunMetrics.to_dict() or null, ...}, as sofntsm.run.run_summary writes it). A comparison
 folder holds one such folder per controller. matplotlib is the optional extra "report", imported on
 use; figures are drawn on Agg canvases, so no display is needed."""
@@ -26,7 +27,8 @@ from sofntsm.figures import (COMPARISON_FIGURES, GHOST_COLOR, PAPER_FIGURES, UNI
                                controller_color, event_rows, figure_panels, series_colors, series_name,
                                unplaced_signals)
 
-RUN_FILES = ("metrics.json", "trace.csv")
+SUMMARY_FILE = "metrics.json"
+TRACE_FILES = ("trace.npz", "trace.csv")  # the first there is read
 FURTHER_INDICES = (("peak_torque_nm", "peak |τ| (N m)"), ("final_error_rad", "|e(t_f)| (rad)"),
                    ("chattering_nm_per_s", "Σ|Δτ|/T (N m/s)"))
 # The README's picture: these figures' panels, one row each, joints side by side; then the adaptive gains.
@@ -49,11 +51,21 @@ class RunData:
 # ---- reading ---------------------------------------------------------------------------------
 
 def is_run_dir(folder: Path) -> bool:
-    return all((Path(folder) / name).is_file() for name in RUN_FILES)
+    folder = Path(folder)
+    return (folder / SUMMARY_FILE).is_file() and any((folder / name).is_file() for name in TRACE_FILES)
+
+
+def read_trace(run_dir: Path) -> dict[str, np.ndarray]:
+    """A run folder's signals by name: from trace.npz, or from trace.csv in an older folder."""
+    npz = Path(run_dir) / TRACE_FILES[0]
+    if npz.is_file():
+        with np.load(npz) as stored:
+            return {name: stored[name] for name in stored.files}
+    return read_trace_csv(Path(run_dir) / TRACE_FILES[1])
 
 
 def read_trace_csv(path: Path) -> dict[str, np.ndarray]:
-    """Signals from trace.csv's flat columns: q1, q2, ... back into "q" of shape (n_steps, 2); a column
+    """Signals from trace.csv's flat columns: q1, ..., qn back into "q" of shape (n_steps, n); a column
     whose trailing number does not start a run 1, 2, ... (such as "m2") is a scalar signal."""
     with open(path, newline="") as file:
         reader = csv.reader(file)
@@ -94,9 +106,9 @@ def _metrics_from_dict(table: Mapping[str, Mapping[str, float | None]] | None) -
 
 def read_run(run_dir: Path) -> RunData:
     run_dir = Path(run_dir)
-    summary = json.loads((run_dir / "metrics.json").read_text())
+    summary = json.loads((run_dir / SUMMARY_FILE).read_text())
     return RunData(controller=summary.get("controller", run_dir.name), scenario=summary.get("scenario", ""),
-                   signals=read_trace_csv(run_dir / "trace.csv"), metrics=_metrics_from_dict(summary.get("metrics")),
+                   signals=read_trace(run_dir), metrics=_metrics_from_dict(summary.get("metrics")),
                    events=[Event(float(e["t_s"]), e["text"], e.get("severity", "info")) for e in summary.get("events", [])], summary=summary)
 
 
@@ -107,7 +119,8 @@ def read_runs(folder: Path) -> list[RunData]:
         return [read_run(folder)]
     runs = [read_run(sub) for sub in sorted(folder.iterdir()) if sub.is_dir() and is_run_dir(sub)]
     if not runs:
-        raise FileNotFoundError(f"{folder}: neither a run folder ({', '.join(RUN_FILES)}) nor one of run folders")
+        raise FileNotFoundError(f"{folder}: neither a run folder ({SUMMARY_FILE} and {' or '.join(TRACE_FILES)}) "
+                                "nor one of run folders")
     rank = {name: k for k, name in enumerate(PAPER_ORDER)}
     return sorted(runs, key=lambda run: (rank.get(run.controller, len(rank)), run.controller))
 
@@ -200,7 +213,7 @@ def plot_overview(run: RunData, out_path: Path) -> Path | None:
         return None
     n_cols = max(len(panels) for _, panels in rows)
     n_rows = len(rows) + bool(adaptive)
-    page = _new_figure(5.0 * n_cols, 0.6 + 2.2 * n_rows)
+    page = _new_figure(min(5.0 * n_cols, 20.0), 0.6 + 2.2 * n_rows)  # six joints still fit a page
     grid = page.add_gridspec(n_rows, n_cols)
     colors, events = series_colors(run.signals), event_rows(run.events)
     t = run.signals["t"]

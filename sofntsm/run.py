@@ -184,6 +184,7 @@ def write_run_dir(run: CompletedRun, out_dir: Path,
         (staging / "metrics.json").write_text(json.dumps(run_summary(run), indent=2, allow_nan=False) + "\n")
         finishers = [writer(run, staging) for writer in extra_writers]
         run.result.trace.write_csv(staging / "trace.csv")
+        run.result.trace.write_npz(staging / "trace.npz")
         for finish in finishers:
             if finish is not None:
                 finish()

@@ -1,5 +1,5 @@
-"""The static report of a run folder: the trace read back from trace.csv, PNG figures that show data,
-and the metrics of metrics.json in Table 4's Markdown layout."""
+"""The static report of a run folder: the trace read back from trace.npz (trace.csv in older folders),
+PNG figures that show data, and the metrics of metrics.json in Table 4's Markdown layout."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 from PIL import Image
 
 from core.metrics import JointMetrics, RunMetrics, format_markdown_table
-from sofntsm.report import read_trace_csv, write_report
+from sofntsm.report import read_run, read_trace, read_trace_csv, write_report
 from core.trace import Trace
 
 DT = 1e-3  # s
@@ -20,19 +20,19 @@ N = 400
 METRIC_NAMES = ("iae", "itae", "isv", "peak_torque_nm", "final_error_rad", "chattering_nm_per_s")
 
 
-def synthetic_trace(seed: int, n: int = N) -> Trace:
+def synthetic_trace(seed: int, n: int = N, joints: int = 2, load: str = "m2_actual") -> Trace:
     """Smooth random curves shaped like a run's signals (per-period records, as the loop makes them)."""
     rng = np.random.default_rng(seed)
     t = np.arange(n) * DT
-    phase = rng.uniform(0, 2 * np.pi, size=(12, 3))
-    wave = lambda i, width=2: np.sin(2 * np.pi * 3 * t[:, None] + phase[i, :width]) * rng.uniform(0.5, 2)  # noqa: E731
+    phase = rng.uniform(0, 2 * np.pi, size=(12, max(joints, 3)))
+    wave = lambda i, width=joints: np.sin(2 * np.pi * 3 * t[:, None] + phase[i, :width]) * rng.uniform(0.5, 2)  # noqa: E731
     trace = Trace(n)
     columns = {"q": wave(0), "q_desired": wave(1), "q_true": wave(2), "qdot": wave(3), "qdot_desired": wave(4),
                "e": wave(5), "edot": wave(6), "tau": 30 * wave(7), "s": wave(8), "sigma": wave(9),
                "v_hat": np.abs(wave(10, 3)), "tau_d": wave(11), "gamma_hat": wave(0, 1)}
     for k in range(n):
         trace.record(k, {"t": t[k], **{name: values[k] for name, values in columns.items()},
-                         "m2": 1.5 if k < n // 2 else 2.0})
+                         load: 1.5 if k < n // 2 else 2.0})
     return trace
 
 
@@ -41,10 +41,15 @@ def metrics_table(rng: np.random.Generator) -> dict:
     return {name: {f"joint{j}": float(f"{rng.uniform(0.01, 900):.5g}") for j in (1, 2)} for name in METRIC_NAMES}
 
 
-def make_run_dir(folder: Path, controller: str, seed: int, metrics: dict | None) -> tuple[Trace, dict | None]:
+def make_run_dir(folder: Path, controller: str, seed: int, metrics: dict | None,
+                 older: bool = False, joints: int = 2) -> tuple[Trace, dict | None]:
+    """A run folder as sofntsm.run.write_run_dir writes it; older: as it wrote it before trace.npz and
+    m2_actual (trace.csv only, the load mass named m2)."""
     folder.mkdir(parents=True)
-    trace = synthetic_trace(seed)
+    trace = synthetic_trace(seed, joints=joints, load="m2" if older else "m2_actual")
     trace.write_csv(folder / "trace.csv")
+    if not older:
+        trace.write_npz(folder / "trace.npz")
     summary = {"scenario": "synthetic", "scenario_file": "synthetic.toml", "controller": controller,
                "period_s": DT, "duration_s": N * DT, "safe_stop": None, "clamped_commands": 0,
                "events": [{"t_s": 0.2, "text": "load change: m2 1.5 kg -> 2 kg", "severity": "info"}], "wall_time_s": 0.1,
@@ -75,7 +80,7 @@ def assert_shows_data(path: Path, color: tuple[int, int, int] | None = None) -> 
 
 
 def test_trace_csv_reads_back_into_the_traces_signals(tmp_path):
-    trace = synthetic_trace(seed=1)
+    trace = synthetic_trace(seed=1, load="m2")
     trace.write_csv(tmp_path / "trace.csv")
     signals = read_trace_csv(tmp_path / "trace.csv")
     assert set(signals) == set(trace.names())
@@ -83,6 +88,40 @@ def test_trace_csv_reads_back_into_the_traces_signals(tmp_path):
         np.testing.assert_array_equal(signals[name].reshape(trace[name].shape), trace[name], err_msg=name)
     assert signals["q"].shape == (N, 2) and signals["v_hat"].shape == (N, 3)
     assert signals["m2"].shape == (N,)  # a scalar signal, not component 2 of "m"
+
+
+def test_trace_npz_keeps_every_signals_shape(tmp_path):
+    trace = Trace(5)
+    rng = np.random.default_rng(8)
+    for k in range(5):  # a one-joint signal and a scalar whose name ends in a digit: what CSV cannot tell apart
+        trace.record(k, {"t": k * DT, "q": rng.normal(size=6), "w": rng.normal(size=1), "x2": rng.normal()})
+    trace.write_npz(tmp_path / "trace.npz")
+    signals = read_trace(tmp_path)
+    assert set(signals) == {"t", "q", "w", "x2"}
+    for name in trace.names():
+        assert signals[name].shape == trace[name].shape, name
+        np.testing.assert_array_equal(signals[name], trace[name])
+
+
+def test_an_older_run_folder_is_read_from_its_csv_with_m2(tmp_path):
+    trace, _ = make_run_dir(tmp_path / "run", "sofntsm", seed=9, metrics=None, older=True)
+    assert not (tmp_path / "run" / "trace.npz").exists()
+    np.testing.assert_array_equal(read_run(tmp_path / "run").signals["q"], trace["q"])
+    report = write_report(tmp_path / "run")
+    assert_shows_data(report.parent / "load.png")
+
+
+def test_six_joints_get_six_panels_per_figure(tmp_path):
+    make_run_dir(tmp_path / "two", "sofntsm", seed=10, metrics=None)
+    trace, _ = make_run_dir(tmp_path / "six", "sofntsm", seed=10, metrics=None, joints=6)
+    assert read_run(tmp_path / "six").signals["tau"].shape == (N, 6)
+    heights = {}
+    for name in ("two", "six"):
+        report = write_report(tmp_path / name)
+        heights[name] = Image.open(report.parent / "fig06_torques.png").height
+        assert_shows_data(report.parent / "fig06_torques.png")
+    # One panel per joint stacked, 2.3 in each beside a 0.6 in title.
+    assert heights["six"] / heights["two"] == pytest.approx((0.6 + 6 * 2.3) / (0.6 + 2 * 2.3), rel=0.02)
 
 
 def test_run_report_has_the_papers_figures_and_the_metrics(tmp_path):
