@@ -19,7 +19,7 @@ from pathlib import Path
 import rerun_cli
 from rerun.experimental import ViewerClient
 
-from sofntsm.rerun_log import TIMELINE
+from sofntsm.rerun_blueprint import TIMELINE
 
 
 def free_loopback_port() -> int:

@@ -28,7 +28,7 @@ from sofntsm.figures import (ARM_POSE_SIGNALS, COMPARISON_FIGURES, NOT_PLOTTED, 
                              component_labels, controller_color, entity_path, event_rows, series_colors,
                              series_name, trace_signals)
 from sofntsm.rerun_blueprint import TIMELINE, WALL_TIMELINE, ArmExtent, comparison_blueprint, run_blueprint
-from sofntsm.rerun_sink import APPLICATION_ID, SPAWN, Sink, is_viewer, partial_path  # noqa: F401  (re-exported)
+from sofntsm.rerun_sink import APPLICATION_ID, SPAWN, Sink  # noqa: F401  (SPAWN: a `to` of log_run)
 
 if TYPE_CHECKING:
     from core.trace import Trace
