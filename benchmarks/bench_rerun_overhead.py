@@ -9,7 +9,7 @@ the whole command with the default trace against `--rerun none`, interleaved, me
 
 In the same process (what `sofntsm control`, real-time runs and viewer targets do): each repeat
 times one direct run (run_direct: FMU set-up and the 5 s loop at 1 kHz), the run folder without a
-trace (metrics.json, trace.csv), the same folder with trace.rrd (started before the CSV, finished
+trace (metrics.json, trace.csv, trace.npz), the same folder with trace.rrd (started before the CSV, finished
 after it), and the .rrd written alone; the trace's share is the median of what it adds to the
 folder, over the median direct run. The one-off `import rerun` is measured apart, in fresh
 interpreters. Medians throughout: shared, noisy cores."""
@@ -73,7 +73,7 @@ def main() -> None:
     print(f"{scenario.name}, {args.controller}: {run.result.trace.length} periods, {entities} signals, "
           f"median of {args.repeats} repeats")
     print(f"  direct run                         {1e3 * run_median:8.1f} ms")
-    print(f"  run folder without trace (csv, json) {1e3 * statistics.median(folder_s):6.1f} ms")
+    print(f"  run folder without trace (csv, npz, json) {1e3 * statistics.median(folder_s):6.1f} ms")
     print(f"  run folder with trace.rrd          {1e3 * statistics.median(folder_rrd_s):8.1f} ms   "
           f"(the .rrd started before the CSV, finished after it)")
     print(f"  added by the trace in-process      {1e3 * added:8.1f} ms = {100 * added / run_median:.1f} % "

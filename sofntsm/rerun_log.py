@@ -56,7 +56,8 @@ def arm_poses(signals: Mapping[str, np.ndarray], joint_positions: JointPositions
 
 
 def _poses(signals: Mapping[str, np.ndarray], arm: JointPositions | ArmPoses, what: str) -> dict[str, np.ndarray]:
-    poses = dict(arm) if isinstance(arm, Mapping) else arm_poses(signals, arm)
+    poses = ({pose: np.asarray(points, dtype=float) for pose, points in arm.items()} if isinstance(arm, Mapping)
+             else arm_poses(signals, arm))
     for pose, points in poses.items():
         if points.ndim != 3 or points.shape[2] != 3 or len(points) != len(signals["t"]):
             raise ValueError(f"{what}: the {pose} arm has points of shape {points.shape}, "
