@@ -238,14 +238,19 @@ def run_recording(run: "CompletedRun", to: str | os.PathLike) -> dict[str, Any]:
     """log_run's arguments for a CompletedRun recorded to `to`, the arm from the scenario's nominal
     model (see with_arm_poses for a process that cannot take the model)."""
     return dict(trace=run.result.trace.signals, events=list(run.result.events), to=to, scenario=run.scenario.name,
-                controller=run.controller, arm=run.scenario.model.joint_positions, wall_series=run.wall_series)
+                controller=run.controller, arm=_joint_positions(run), wall_series=run.wall_series)
 
 
 def comparison_recording(runs: Mapping[str, "CompletedRun"], to: str | os.PathLike) -> dict[str, Any]:
     """log_comparison's arguments for the controllers' CompletedRuns of one scenario."""
     first = next(iter(runs.values()))
     return dict(runs={name: (run.result.trace.signals, list(run.result.events)) for name, run in runs.items()},
-                to=to, scenario=first.scenario.name, arm=first.scenario.model.joint_positions)
+                to=to, scenario=first.scenario.name, arm=_joint_positions(first))
+
+
+def _joint_positions(run: "CompletedRun") -> JointPositions | None:
+    """The nominal model's forward kinematics; None (no arm drawn) for a model that has none."""
+    return getattr(run.scenario.model, "joint_positions", None)
 
 
 def with_arm_poses(kind: str, arguments: dict[str, Any]) -> dict[str, Any]:
