@@ -91,7 +91,7 @@ def shared_bus_spec(bus):
 def check_outputs(args: argparse.Namespace, out_dir: Path) -> None:
     """Everything the command will write and every option it would ignore, before anything runs."""
     from sofntsm.outputs import check_apart, check_can_log, check_out_dir, check_rerun_file
-    from sofntsm.rerun_log import is_viewer
+    from sofntsm.rerun_sink import is_viewer
 
     if args.bus == DIRECT:
         ignored = [option for option, given in (("--can-log", args.can_log), ("--drives", args.drives),

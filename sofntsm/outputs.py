@@ -39,7 +39,7 @@ def _check_writable_place(path: Path, what: str) -> None:
 
 
 # what run and compare folders held before they were marked: such a folder holds nothing else
-_RUN_FILES = {"metrics.json", "trace.csv", "trace.rrd", "bus.json", "report"}
+_RUN_FILES = {"metrics.json", "trace.csv", "trace.npz", "trace.rrd", "bus.json", "report"}
 _COMPARE_FILES = {"table.txt", "compare.rrd", "report"}
 
 

@@ -65,7 +65,7 @@ def test_out_a_folder_sofntsm_did_not_write_is_refused_and_replaced_with_force(t
 
     forced = sofntsm("run", str(PAPER), *QUICK, "--out", str(precious), "--force")
     assert forced.returncode == 0, forced.stderr
-    assert sorted(p.name for p in precious.iterdir()) == [".sofntsm-run", "metrics.json", "trace.csv"]
+    assert sorted(p.name for p in precious.iterdir()) == [".sofntsm-run", "metrics.json", "trace.csv", "trace.npz"]
 
 
 def test_a_run_replaces_its_own_earlier_run_folder(tmp_path):
