@@ -13,7 +13,7 @@ import statistics
 import time
 
 from plant_fmu.build import build_fmu
-from plant_fmu.plant import INPUTS, OUTPUTS, PlantFmu
+from plant_fmu.plant import PlantFmu
 
 DT = 1e-3
 
@@ -39,8 +39,8 @@ def main() -> None:
                               d2_amp1=1.0, d2_omega1=2.0, d2_phase1=1.5707963267948966,
                               d2_amp2=0.5, d2_omega2=628.3185307179587, load_change=True))
     fmu = plant._fmu  # the same FMPy FMU3Slave instance, driven through FMPy's own helpers
-    vr = {v.name: v.valueReference for v in plant.model_description.modelVariables}
-    in_vr, out_vr = [vr[n] for n in INPUTS], [vr[n] for n in OUTPUTS]
+    in_vr = [vr for signal in plant.signals.inputs for vr in signal.value_references]
+    out_vr = [vr for signal in plant.signals.outputs for vr in signal.value_references]
     clock = {"t": 0.0}
 
     def wrapper(steps: int) -> None:

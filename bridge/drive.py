@@ -540,7 +540,7 @@ class VirtualDrives:
         s = self._state
         if s is None:
             return {}
-        return {"q_true": s.q, "qdot_true": s.qdot, "qddot_true": s.qddot, "tau_d": s.tau_d, "m2": s.m2}
+        return {"q_true": s.q, "qdot_true": s.qdot, "qddot_true": s.qddot, "tau_d": s.tau_d, "m2": s.extras["m2_actual"]}
 
     def states(self) -> list[State]:
         return [jt.machine.state for jt in self.joints]

@@ -135,7 +135,7 @@ class DirectHardware:
 
     def diagnostics(self) -> dict[str, np.ndarray | float]:
         s = self._state
-        return {"q_true": s.q, "qdot_true": s.qdot, "qddot_true": s.qddot, "tau_d": s.tau_d, "m2": s.m2}
+        return {"q_true": s.q, "qdot_true": s.qdot, "qddot_true": s.qddot, "tau_d": s.tau_d, "m2": s.extras["m2_actual"]}
 
     def stop(self) -> None:
         self._applied = np.zeros(self.n_joints)  # nothing more is stepped: the plant is left unpowered

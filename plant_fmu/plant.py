@@ -1,5 +1,6 @@
 """The only way the rest of the project touches the plant FMU: set parameters from a mapping,
-reset, then step(t, dt, tau) -> PlantState.
+reset, then step(t, dt, tau) -> PlantState. The joint count, the signals' value references and
+units come from the FMU's model description (plant_fmu.signals has the convention).
 
 Loading and instantiation go through FMPy's FMU3Slave / FMU2Slave. The per-step calls use the
 ctypes functions FMPy has loaded, with argument buffers allocated once: FMPy's own set/get helpers
@@ -24,35 +25,19 @@ from fmpy.fmi3 import FMU3Slave
 from fmpy.logging import addLoggerProxy
 
 from .build import build_fmu
+from .errors import PlantError, PlantParameterError
+from .signals import PlantSignals, discover_signals
 
-INPUTS = ("tau1", "tau2", "tau_ext1", "tau_ext2")
-OUTPUTS = ("q1", "q2", "qdot1", "qdot2", "qddot1", "qddot2", "tau_d1", "tau_d2", "m2_actual")
-N_JOINTS = 2
-
-
-class PlantError(RuntimeError):
-    """The FMU refused a call; the message is the FMU's own, naming the variable where there is one."""
-
-
-class PlantParameterError(PlantError, ValueError):
-    """A parameter mapping named an unknown variable or gave a value the FMU does not accept."""
-
-    def __init__(self, name: str, problem: str):
-        super().__init__(f"FMU parameter {name!r}: {problem}")
-        self.name = name
+__all__ = ["PlantError", "PlantFmu", "PlantParameterError", "PlantState"]
 
 
 class PlantState(NamedTuple):
     t: float  # s
-    q: np.ndarray  # rad
+    q: np.ndarray  # rad, one per joint
     qdot: np.ndarray  # rad/s
     qddot: np.ndarray  # rad/s², diagnostics only: a drive does not report it
     tau_d: np.ndarray  # N m, the disturbance torque the plant applied
-    m2: float  # kg, mass of link 2 in effect
-
-
-def _state(t: float, y: np.ndarray) -> PlantState:
-    return PlantState(t, y[0:2], y[2:4], y[4:6], y[6:8], float(y[8]))
+    extras: dict[str, float]  # the FMU's other outputs by variable name (units: PlantFmu.units)
 
 
 class PlantFmu:
@@ -63,6 +48,8 @@ class PlantFmu:
         self.model_description = read_model_description(self.fmu_path)
         self.fmi_version = int(self.model_description.fmiVersion[0])
         self._variables = {v.name: v for v in self.model_description.modelVariables}
+        self.signals: PlantSignals = discover_signals(self.model_description)
+        self.n_joints = self.signals.n_joints
         self._unzipdir = extract(self.fmu_path, unzipdir=tempfile.mkdtemp(prefix="sofntsm-plant-"))
         self._messages: list[str] = []
         self._parameters: dict[str, float | bool] = {}
@@ -93,11 +80,19 @@ class PlantFmu:
         self._c_get = functions[get_real]
         self._c_do_step = functions[f"{prefix}DoStep"]
         self._instance = self._fmu.component
-        self._in_vr = (ctypes.c_uint * len(INPUTS))(*(self._variables[n].valueReference for n in INPUTS))
-        self._in_values = (ctypes.c_double * len(INPUTS))()
-        self._out_vr = (ctypes.c_uint * len(OUTPUTS))(*(self._variables[n].valueReference for n in OUTPUTS))
-        self._out_values = (ctypes.c_double * len(OUTPUTS))()
+        inputs, outputs = self.signals.inputs, self.signals.outputs
+        self._n_in = sum(signal.size for signal in inputs)
+        self._n_out = sum(signal.size for signal in outputs)
+        in_refs = [vr for signal in inputs for vr in signal.value_references]
+        out_refs = [vr for signal in outputs for vr in signal.value_references]
+        self._in_vr = (ctypes.c_uint * len(in_refs))(*in_refs)
+        self._in_values = (ctypes.c_double * self._n_in)()
+        self._in = np.ctypeslib.as_array(self._in_values)
+        self._out_vr = (ctypes.c_uint * len(out_refs))(*out_refs)
+        self._out_values = (ctypes.c_double * self._n_out)()
         self._out = np.ctypeslib.as_array(self._out_values)
+        self._extra_slots = tuple((name, 4 * self.n_joints + k) for k, name in enumerate(self.signals.extras))
+        self._ext_applied = False  # nonzero external torques are in the input buffer
         self._flags = [ctypes.c_bool() for _ in range(3)]
         self._last_time = ctypes.c_double()
         self._step_args_fmi3 = tuple(ctypes.byref(f) for f in self._flags) + (ctypes.byref(self._last_time),)
@@ -114,6 +109,16 @@ class PlantFmu:
         detail = self._messages[-1] if self._messages else "no message from the FMU"
         self._messages.clear()
         return PlantError(f"{what}: {detail}")
+
+    @property
+    def units(self) -> dict[str, str]:
+        """Unit of each signal (tau, q, ...) and extra output by name, from the model description."""
+        return self.signals.units
+
+    def _state(self, t: float) -> PlantState:
+        y, n = self._out.copy(), self.n_joints
+        extras = {name: float(y[k]) for name, k in self._extra_slots}
+        return PlantState(t, y[:n], y[n:2 * n], y[2 * n:3 * n], y[3 * n:4 * n], extras)
 
     # --- parameters --------------------------------------------------------------------------
     @property
@@ -172,34 +177,44 @@ class PlantFmu:
             fmu.exitInitializationMode()
         except FMICallException as error:
             raise self._failure(f"initialization failed ({error})") from None
-        self._in_values[:] = [0.0] * len(INPUTS)
-        if self._c_get(self._instance, self._out_vr, len(OUTPUTS), *self._get_tail()) > 1:
+        self._in[:] = 0.0
+        self._ext_applied = False
+        if self._get_outputs() > 1:
             raise self._failure("reading the initial outputs failed")
-        return _state(start_time, self._out.copy())
+        return self._state(start_time)
 
-    def _get_tail(self):
-        return (self._out_values, len(OUTPUTS)) if self.fmi_version == 3 else (self._out_values,)
-
-    def step(self, t: float, dt: float, tau, tau_ext=(0.0, 0.0)) -> PlantState:
-        """Apply tau (N m, held over the step) and tau_ext from t to t + dt (s); the state at t + dt."""
-        values = self._in_values
-        values[0], values[1] = tau[0], tau[1]
-        values[2], values[3] = tau_ext[0], tau_ext[1]
-        if not (math.isfinite(values[0]) and math.isfinite(values[1])
-                and math.isfinite(values[2]) and math.isfinite(values[3])):
-            raise PlantError(f"non-finite torque at t = {t} s: tau = {list(tau)}, tau_ext = {list(tau_ext)}")
-        instance, n_in, n_out = self._instance, len(INPUTS), len(OUTPUTS)
+    def _get_outputs(self) -> int:
         if self.fmi_version == 3:
-            status = self._c_set(instance, self._in_vr, n_in, values, n_in)
+            return self._c_get(self._instance, self._out_vr, len(self._out_vr), self._out_values, self._n_out)
+        return self._c_get(self._instance, self._out_vr, len(self._out_vr), self._out_values)
+
+    def step(self, t: float, dt: float, tau, tau_ext=None) -> PlantState:
+        """Apply tau (N m per joint, held over the step) and tau_ext (N m, none: zero) from t to
+        t + dt (s); the state at t + dt."""
+        n, values = self.n_joints, self._in_values
+        torques = tau.tolist() if tau.__class__ is np.ndarray else list(tau)
+        if len(torques) != n:
+            raise PlantError(f"tau at t = {t} s: expected {n} torques (one per joint), got {torques}")
+        if tau_ext is not None or self._ext_applied:  # external torques stay zero unless given
+            external = [0.0] * n if tau_ext is None else list(tau_ext)
+            if len(external) != n:
+                raise PlantError(f"tau_ext at t = {t} s: expected {n} torques (one per joint), got {external}")
+            torques += external
+            self._ext_applied = tau_ext is not None
+        if not math.isfinite(sum(torques)):  # a sum is non-finite if any term is (or it overflows)
+            raise PlantError(f"non-finite torque at t = {t} s: tau = {list(tau)}, tau_ext = {tau_ext!r}")
+        values[0:len(torques)] = torques
+        instance, n_vr_in, n_in = self._instance, len(self._in_vr), self._n_in
+        if self.fmi_version == 3:
+            status = self._c_set(instance, self._in_vr, n_vr_in, self._in_values, n_in)
             status = status or self._c_do_step(instance, t, dt, False, *self._step_args_fmi3)
-            status = status or self._c_get(instance, self._out_vr, n_out, self._out_values, n_out)
         else:
-            status = self._c_set(instance, self._in_vr, n_in, values)
+            status = self._c_set(instance, self._in_vr, n_vr_in, self._in_values)
             status = status or self._c_do_step(instance, t, dt, False)
-            status = status or self._c_get(instance, self._out_vr, n_out, self._out_values)
+        status = status or self._get_outputs()
         if status > 1:
             raise self._failure(f"step from t = {t} s failed")
-        return _state(t + dt, self._out.copy())
+        return self._state(t + dt)
 
     def close(self) -> None:
         if self._fmu is not None:

@@ -64,7 +64,7 @@ def test_load_change_splits_the_step_exactly(fmu3):
         plant.reset()
         plant.step(0.0, 0.0105, (1.0, 2.0))
         two_steps = plant.step(0.0105, 0.0095, (1.0, 2.0))
-    assert one_step.m2 == two_steps.m2 == arm.m2_load
+    assert one_step.extras["m2_actual"] == two_steps.extras["m2_actual"] == arm.m2_load
     np.testing.assert_allclose(one_step.q, two_steps.q, rtol=0, atol=1e-13)
 
 
