@@ -12,6 +12,7 @@ import ctypes
 import math
 import shutil
 import tempfile
+from collections import deque
 from collections.abc import Mapping
 from pathlib import Path
 from typing import NamedTuple
@@ -40,6 +41,19 @@ class PlantState(NamedTuple):
     extras: dict[str, float]  # the FMU's other outputs by variable name (units: PlantFmu.units)
 
 
+class PlantMessage(NamedTuple):
+    """What the FMU logged that is not an error: its events (category logEvents) and warnings."""
+
+    t_s: float  # s, the end of the step it came in (the start time for a reset)
+    severity: str  # "info" (an event) or "warning"
+    category: str  # the FMU's log category
+    text: str  # the FMU's own words
+
+
+FMI_OK, FMI_WARNING = 0, 1  # fmi2Status / fmi3Status; Discard and worse: the call did not do its job
+EVENT_CATEGORY = "logEvents"
+
+
 class PlantFmu:
     """One FMU instance, reused through reset. Use as a context manager or call close()."""
 
@@ -51,7 +65,10 @@ class PlantFmu:
         self.signals: PlantSignals = discover_signals(self.model_description)
         self.n_joints = self.signals.n_joints
         self._unzipdir = extract(self.fmu_path, unzipdir=tempfile.mkdtemp(prefix="sofntsm-plant-"))
-        self._messages: list[str] = []
+        self._messages: list[str] = []  # the FMU's warnings and errors: details of a failure
+        self._log: deque[PlantMessage] = deque()  # events and warnings not yet taken (take_messages)
+        self._log_t = 0.0  # s, the time logged messages are given: the end of the current call's step
+        self._warnings = 0  # warnings logged, to tell whether a warning status came with a message
         self._parameters: dict[str, float | bool] = {}
 
         common = dict(guid=self.model_description.guid, unzipDirectory=self._unzipdir,
@@ -60,7 +77,7 @@ class PlantFmu:
         if self.fmi_version == 3:
             self._fmu = FMU3Slave(**common)
             self._log_callback = self._fmi3_logger  # kept referenced: ctypes does not keep it alive
-            self._fmu.instantiate(logMessage=self._fmi3_logger)
+            self._fmu.instantiate(loggingOn=True, logMessage=self._fmi3_logger)  # for logEvents
             prefix, set_real, get_real = "fmi3", "fmi3SetFloat64", "fmi3GetFloat64"
             self._set_parameter_real = self._fmu.setFloat64
         else:
@@ -71,7 +88,7 @@ class PlantFmu:
             callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
             addLoggerProxy(ctypes.byref(callbacks))  # formats the variadic FMI 2 message in C
             self._callbacks = callbacks
-            self._fmu.instantiate(callbacks=callbacks)
+            self._fmu.instantiate(callbacks=callbacks, loggingOn=True)  # for logEvents
             prefix, set_real, get_real = "fmi2", "fmi2SetReal", "fmi2GetReal"
             self._set_parameter_real = self._fmu.setReal
 
@@ -100,10 +117,36 @@ class PlantFmu:
 
     # --- logging -----------------------------------------------------------------------------
     def _fmi3_logger(self, environment, status, category, message):
-        self._messages.append(message.decode("utf-8", "replace"))
+        self._logged(status, category, message)
 
     def _fmi2_logger(self, environment, instance_name, status, category, message):
-        self._messages.append(message.decode("utf-8", "replace"))
+        self._logged(status, category, message)
+
+    def _logged(self, status: int, category: bytes, message: bytes) -> None:
+        text = message.decode("utf-8", "replace")
+        category_name = category.decode("utf-8", "replace") if category else ""
+        if status >= FMI_WARNING:
+            self._messages.append(text)
+        if status == FMI_WARNING:
+            self._warnings += 1
+            self._log.append(PlantMessage(self._log_t, "warning", category_name, text))
+        elif status == FMI_OK and category_name == EVENT_CATEGORY:
+            self._log.append(PlantMessage(self._log_t, "info", category_name, text))
+
+    def take_messages(self) -> list[PlantMessage]:
+        """The FMU's events and warnings since the last call (or reset), oldest first. Safe to call
+        from another thread than the one stepping."""
+        log, taken = self._log, []
+        while log:
+            taken.append(log.popleft())
+        return taken
+
+    def _check(self, status: int, what: str, warnings_before: int) -> None:
+        """A warning lets the call's result stand (its message is kept); anything worse raises."""
+        if status > FMI_WARNING:
+            raise self._failure(what)
+        if status == FMI_WARNING and self._warnings == warnings_before:
+            self._log.append(PlantMessage(self._log_t, "warning", "", f"{what}: warning, no message from the FMU"))
 
     def _failure(self, what: str) -> PlantError:
         detail = self._messages[-1] if self._messages else "no message from the FMU"
@@ -156,6 +199,8 @@ class PlantFmu:
         """Back to the start values, apply the parameters, initialize at start_time (s)."""
         fmu = self._fmu
         self._messages.clear()
+        self._log.clear()
+        self._log_t = start_time
         try:
             if not self._fresh:
                 fmu.reset()
@@ -179,8 +224,10 @@ class PlantFmu:
             raise self._failure(f"initialization failed ({error})") from None
         self._in[:] = 0.0
         self._ext_applied = False
-        if self._get_outputs() > 1:
-            raise self._failure("reading the initial outputs failed")
+        warnings = self._warnings
+        status = self._get_outputs()
+        if status:
+            self._check(status, "reading the initial outputs", warnings)
         return self._state(start_time)
 
     def _get_outputs(self) -> int:
@@ -205,15 +252,23 @@ class PlantFmu:
             raise PlantError(f"non-finite torque at t = {t} s: tau = {list(tau)}, tau_ext = {tau_ext!r}")
         values[0:len(torques)] = torques
         instance, n_vr_in, n_in = self._instance, len(self._in_vr), self._n_in
+        self._log_t, warnings = t + dt, self._warnings
+        # each call's status on its own: after a warning the next call still runs
         if self.fmi_version == 3:
-            status = self._c_set(instance, self._in_vr, n_vr_in, self._in_values, n_in)
-            status = status or self._c_do_step(instance, t, dt, False, *self._step_args_fmi3)
+            status = self._c_set(instance, self._in_vr, n_vr_in, values, n_in)
+            if status:
+                self._check(status, f"setting the torques at t = {t} s", warnings)
+            status = self._c_do_step(instance, t, dt, False, *self._step_args_fmi3)
         else:
-            status = self._c_set(instance, self._in_vr, n_vr_in, self._in_values)
-            status = status or self._c_do_step(instance, t, dt, False)
-        status = status or self._get_outputs()
-        if status > 1:
-            raise self._failure(f"step from t = {t} s failed")
+            status = self._c_set(instance, self._in_vr, n_vr_in, values)
+            if status:
+                self._check(status, f"setting the torques at t = {t} s", warnings)
+            status = self._c_do_step(instance, t, dt, False)
+        if status:
+            self._check(status, f"step from t = {t} s failed", warnings)
+        status = self._get_outputs()
+        if status:
+            self._check(status, f"reading the outputs at t = {t + dt} s", warnings)
         return self._state(t + dt)
 
     def close(self) -> None:
