@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
+import re
 import shutil
 import tempfile
 from collections import deque
@@ -54,6 +56,29 @@ FMI_OK, FMI_WARNING = 0, 1  # fmi2Status / fmi3Status; Discard and worse: the ca
 EVENT_CATEGORY = "logEvents"
 
 
+UNZIP_PREFIX = "sofntsm-plant-"  # + owner PID + "-": the FMU's unpacked files, in the temporary folder
+_UNZIP_DIR = re.compile(rf"{UNZIP_PREFIX}([0-9]+)-.*")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def remove_stale_unzip_dirs() -> None:
+    """A killed process (SIGKILL) leaves its unpacked FMU behind: remove those of processes gone."""
+    root = Path(tempfile.gettempdir())
+    for folder in root.glob(f"{UNZIP_PREFIX}*-*"):
+        match = _UNZIP_DIR.fullmatch(folder.name)
+        if match and folder.is_dir() and not _alive(int(match.group(1))):
+            shutil.rmtree(folder, ignore_errors=True)
+
+
 class PlantFmu:
     """One FMU instance, reused through reset. Use as a context manager or call close()."""
 
@@ -64,7 +89,8 @@ class PlantFmu:
         self._variables = {v.name: v for v in self.model_description.modelVariables}
         self.signals: PlantSignals = discover_signals(self.model_description)
         self.n_joints = self.signals.n_joints
-        self._unzipdir = extract(self.fmu_path, unzipdir=tempfile.mkdtemp(prefix="sofntsm-plant-"))
+        remove_stale_unzip_dirs()
+        self._unzipdir = extract(self.fmu_path, unzipdir=tempfile.mkdtemp(prefix=f"{UNZIP_PREFIX}{os.getpid()}-"))
         self._messages: list[str] = []  # the FMU's warnings and errors: details of a failure
         self._log: deque[PlantMessage] = deque()  # events and warnings not yet taken (take_messages)
         self._log_t = 0.0  # s, the time logged messages are given: the end of the current call's step
@@ -167,10 +193,6 @@ class PlantFmu:
     @property
     def parameter_names(self) -> tuple[str, ...]:
         return tuple(n for n, v in self._variables.items() if v.causality == "parameter")
-
-    def parameter_start(self, name: str) -> float | bool:
-        v = self._require_parameter(name)
-        return v.start if v.type == "Boolean" else float(v.start)
 
     def _require_parameter(self, name: str):
         v = self._variables.get(name)

@@ -52,7 +52,3 @@ def read_variables(path: Path = VARIABLES_FILE) -> tuple[Variable, ...]:
             raise ValueError(f"{path}:{line_number}: unknown causality {causality!r} of {name}")
         variables.append(Variable(name, len(variables), kind, causality, float(start), unit, description))
     return tuple(variables)
-
-
-def variables_by_name() -> dict[str, Variable]:
-    return {v.name: v for v in read_variables()}
