@@ -41,6 +41,7 @@ from bridge.pdo import PdoLayout, PdoLayoutError
 from bridge.timing import Mode
 from bridge.wire import WireCounters, count_unhandled, is_unsupported
 from plant_fmu.plant import PlantError, PlantFmu, PlantState
+from core.hardware import plant_diagnostics, plant_events
 from core.measurement import MeasurementStage
 
 log = logging.getLogger(__name__)
@@ -540,7 +541,11 @@ class VirtualDrives:
         s = self._state
         if s is None:
             return {}
-        return {"q_true": s.q, "qdot_true": s.qdot, "qddot_true": s.qddot, "tau_d": s.tau_d, "m2": s.extras["m2_actual"]}
+        return plant_diagnostics(s)
+
+    def events(self) -> list:
+        """The plant FMU's events and warnings since the last call (core.events.Event)."""
+        return plant_events(self.plant.take_messages())
 
     def states(self) -> list[State]:
         return [jt.machine.state for jt in self.joints]

@@ -62,6 +62,7 @@ class InProcessBus:
             self.master = Cia402Master(self.master_bus, self.config, scenario.period_s, scenario.actuation, mode,
                                        torque_limit_nm=scenario.torque_limit_nm,
                                        diagnostics=self.drives.diagnostics if mode == "lockstep" else None,
+                                       events=self.drives.events,
                                        bus_name=str(self.spec),
                                        inline_drives=self.drives if inline else None)
             self.drives.start_thread()

@@ -50,12 +50,14 @@ class Cia402Master:
     """HardwareInterface over a CAN bus. One instance per bus; start() may be called again after stop().
 
     diagnostics: where the plant side's true state comes from when it is in this process (the
-    virtual drives), for traces; None: no diagnostics, as with real drives.
+    virtual drives), for traces; None: no diagnostics, as with real drives. events: likewise, the
+    plant side's events (core.events.Event) since the last call; None: none, as with real drives.
     inline_drives (lockstep, in-process only): virtual drives whose pump() this thread runs after
     sending each period's frames, instead of their own thread (bridge.drive.VirtualDrives)."""
 
     def __init__(self, bus: can.BusABC, config: DriveConfig, period_s: float, actuation: str = "immediate",
                  mode: Mode = "lockstep", torque_limit_nm=(), diagnostics: Callable[[], dict] | None = None,
+                 events: Callable[[], list] | None = None,
                  startup_timeout_s: float = 10.0, bus_name: str = "", inline_drives=None):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -77,6 +79,7 @@ class Cia402Master:
                                  self._pdo_lengths(cia402.RPDO_LAYOUT)), period_s, config.bitrate)
         check_bus_load(self.cycle_load, config.max_bus_load_percent, f"{config.path}")
         self._diagnostics = diagnostics
+        self._events = events
         if inline_drives is not None and mode != "lockstep":
             raise ValueError("inline drives need lockstep: in real time the drives run on their own")
         self._inline = inline_drives
@@ -541,6 +544,9 @@ class Cia402Master:
 
     def diagnostics(self) -> dict[str, np.ndarray | float]:
         return self._diagnostics() if self._diagnostics is not None else {}
+
+    def events(self) -> list:
+        return self._events() if self._events is not None else []
 
     def __enter__(self) -> "Cia402Master":
         return self

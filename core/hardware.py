@@ -4,11 +4,14 @@ bus master (bridge/) offers the same interface, so the run loop never knows whic
 
 from __future__ import annotations
 
+import re
+from collections.abc import Iterable
 from typing import Literal, NamedTuple, Protocol
 
 import numpy as np
 
-from plant_fmu.plant import PlantFmu, PlantState
+from plant_fmu.plant import PlantFmu, PlantMessage, PlantState
+from core.events import Event
 from core.measurement import MeasurementStage
 
 Actuation = Literal["immediate", "next_period"]
@@ -38,7 +41,12 @@ class HardwareInterface(Protocol):
 
     def diagnostics(self) -> dict[str, np.ndarray | float]:
         """What the plant side knows that a controller must not use (true state, disturbance, ...),
-        at the current sampling instant, for traces; empty where the hardware cannot tell."""
+        at the current sampling instant, for traces; empty where the hardware cannot tell. A
+        simulated plant gives plant_diagnostics(state)."""
+
+    def events(self) -> list[Event]:
+        """What happened on the plant side since the last call (a simulated plant's own events,
+        such as a load change, and its warnings); none where the hardware cannot tell."""
 
     def stop(self) -> None:
         """Go to the safe state: zero torque, drives disabled."""
@@ -54,6 +62,21 @@ class WireCodec(Protocol):
     def limit_torque(self, wire: list[int]) -> tuple[list[int], list[bool]]: ...
 
     def torque_from_wire(self, wire: list[int]) -> np.ndarray: ...
+
+
+def plant_diagnostics(state: PlantState) -> dict[str, np.ndarray | float]:
+    """A plant's true state as trace signals: q_true, qdot_true, qddot_true, tau_d (per joint) and
+    the FMU's other outputs under their variable names (m2_actual)."""
+    return {"q_true": state.q, "qdot_true": state.qdot, "qddot_true": state.qddot, "tau_d": state.tau_d,
+            **state.extras}
+
+
+_TIME_PREFIX = re.compile(r"^t = [-+0-9.eE]+ s: ")  # "t = 2 s: load change, ...": the event has its time
+
+
+def plant_events(messages: Iterable[PlantMessage]) -> list[Event]:
+    """A plant FMU's logged events and warnings as run events, at the end of the step they came in."""
+    return [Event(m.t_s, _TIME_PREFIX.sub("", m.text, count=1), m.severity) for m in messages]
 
 
 def check_torque(tau: np.ndarray, t: float) -> None:
@@ -89,7 +112,7 @@ class DirectHardware:
         self.measurement = measurement
         self.torque_limit_nm = None if torque_limit_nm is None else np.asarray(torque_limit_nm, dtype=float)
         self.actuation = actuation
-        self.n_joints = 2
+        self.n_joints = plant.n_joints
         self.clamped_commands = 0  # commands beyond the torque limit, clamped
         self._t0 = 0.0
         self._k = 0
@@ -134,8 +157,10 @@ class DirectHardware:
         self._k += 1
 
     def diagnostics(self) -> dict[str, np.ndarray | float]:
-        s = self._state
-        return {"q_true": s.q, "qdot_true": s.qdot, "qddot_true": s.qddot, "tau_d": s.tau_d, "m2": s.extras["m2_actual"]}
+        return plant_diagnostics(self._state)
+
+    def events(self) -> list[Event]:
+        return plant_events(self.plant.take_messages())
 
     def stop(self) -> None:
         self._applied = np.zeros(self.n_joints)  # nothing more is stepped: the plant is left unpowered

@@ -68,4 +68,5 @@ def run_loop(controller: Controller, hardware: HardwareInterface, reference: Ref
         hardware.stop()
         result.safe_stop = str(stop)
         result.events.append(Event(trace["t"][-1] if trace.length else t0, f"safe stop: {stop}", "error"))
+    result.events = sorted(hardware.events() + result.events, key=lambda event: event.t_s)  # stable
     return result

@@ -67,23 +67,12 @@ def run_with_hardware(scenario: Scenario, controller_name: str, hardware: Hardwa
     result = run_loop(controller, hardware, reference, scenario.period_s, scenario.n_steps, on_step=on_step)
     wall_time_s = time.perf_counter() - started
     trace = result.trace
-    events = _plant_events(trace)
-    result.events[:0] = events
     metrics = None
     if trace.length >= 2:
         e = trace["q_true"] - trace["q_desired"] if "q_true" in trace else trace["q"] - trace["q_desired"]
         metrics = compute_metrics(trace["t"], e, trace["tau"])
     return CompletedRun(scenario, controller_name, result, metrics, wall_time_s,
                         getattr(hardware, "clamped_commands", 0))
-
-
-def _plant_events(trace) -> list[Event]:
-    """Events the plant's diagnostics show: the load change."""
-    if "m2" not in trace or trace.length < 2:
-        return []
-    m2, t = trace["m2"], trace["t"]
-    changes = np.flatnonzero(np.diff(m2)) + 1
-    return [Event(float(t[k]), f"load change: m2 {m2[k - 1]:g} kg -> {m2[k]:g} kg") for k in changes]
 
 
 def run_direct(scenario: Scenario, controller_name: str, plant: PlantFmu | None = None,

@@ -214,7 +214,7 @@ def test_a_real_run_of_the_paper_scenario(tmp_path, fmu3):
         t_ns, values = scalar_series(path, entity)
         np.testing.assert_array_equal(t_ns, expected_ns(trace["t"]))
         np.testing.assert_array_equal(values, trace[signal][:, column])
-    assert [text[0] for text in entity_rows(path, "/events")["TextLog:text"]] == ["load change: m2 1.5 kg -> 2 kg"]
+    assert [text[0] for text in entity_rows(path, "/events")["TextLog:text"]] == ["load change, m2 = 2 kg"]
     assert RrdReader(path).blueprints()
 
     compare = write_comparison_rrd(runs, tmp_path / "compare.rrd")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from controller.two_link import TwoLinkArm
-from sofntsm.run import run_direct
+from sofntsm.run import run_direct, run_on_virtual_bus
 from core.scenario import load_scenario
 
 SCENARIOS = Path(__file__).parents[2] / "scenarios"
@@ -39,9 +39,20 @@ def test_sofntsm_converges_and_holds_through_the_load_change(sofntsm_run):
     assert t[-1] == pytest.approx(5.0 - 1e-3)
     assert np.abs(e[t >= 1.5]).max() < 1e-3
     # the load change really happened inside the window checked above
-    m2 = sofntsm_run.result.trace["m2"]
+    m2 = sofntsm_run.result.trace["m2_actual"]
     assert m2[t < 2.0].max() == 1.5 and m2[t >= 2.0].min() == 2.0
     assert any("load change" in text for _, text, _ in sofntsm_run.result.events)
+
+
+def test_the_load_change_is_one_event_from_the_fmu_at_2_s_direct_and_over_the_bus(sofntsm_run, paper):
+    bus_run = run_on_virtual_bus(paper, "sofntsm")
+    for run in (sofntsm_run, bus_run):
+        loads = [event for event in run.result.events if event.text.startswith("load change")]
+        assert len(loads) == 1, run.result.events
+        assert loads[0].t_s == pytest.approx(2.0) and loads[0].severity == "info"
+        assert loads[0].text == "load change, m2 = 2 kg"  # the FMU's own message, its time prefix dropped
+    trace = sofntsm_run.result.trace
+    assert "m2" not in trace and "m2_actual" in trace  # under the FMU's variable name
 
 
 def test_sofntsm_torque_is_continuous_while_boukattaya_chatters(sofntsm_run, boukattaya_run):
