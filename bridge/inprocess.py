@@ -15,12 +15,13 @@ from bridge.drive_config import DriveConfig, load_drive_config
 from bridge.master import Cia402Master
 from bridge.timing import Mode
 from plant_fmu.plant import PlantFmu
-from core.scenario import PLANT_JOINTS, Scenario
+from core.plant_setup import configure_plant
+from core.scenario import Scenario
 
 
-def resolve_drive_config(drive_config: DriveConfig | str | Path | None) -> DriveConfig:
+def resolve_drive_config(drive_config: DriveConfig | str | Path | None, n_joints: int) -> DriveConfig:
     config = drive_config if isinstance(drive_config, DriveConfig) else load_drive_config(drive_config)
-    config.check_joint_count(PLANT_JOINTS)
+    config.check_joint_count(n_joints)
     return config
 
 
@@ -38,7 +39,7 @@ class InProcessBus:
     def __init__(self, scenario: Scenario, drive_config: DriveConfig | str | Path | None = None,
                  mode: Mode = "lockstep", can_log: str | Path | None = None, plant: PlantFmu | None = None,
                  spec: BusSpec | None = None, inline: bool | None = None, wrap_drive_bus=None, wrap_master_bus=None):
-        self.config = resolve_drive_config(drive_config)
+        self.config = resolve_drive_config(drive_config, scenario.n_joints)
         self.spec = spec or BusSpec("virtual", f"sofntsm-{uuid.uuid4().hex}")
         if inline is None:  # inline needs a bus that delivers at send time: `virtual`
             inline = mode == "lockstep" and self.spec.interface == "virtual"
@@ -47,7 +48,7 @@ class InProcessBus:
         self.recorder = self.drives = self.master = None
         self._buses = []
         try:
-            self.plant.set_parameters(scenario.plant_parameters)
+            configure_plant(self.plant, scenario)  # the plant's joint count against the scenario's too
             self.recorder = CanLogRecorder(self.spec, can_log) if can_log else None
             # real time: the master sees its own (periodic) SYNCs, the time base of its periods; its bus
             # is opened first so that `virtual` queues the SYNC for it before it does for the drives

@@ -15,14 +15,14 @@ from typing import Any, Literal, get_args, get_origin
 
 import numpy as np
 
+import controller
+from controller.model import RobotModel
 from controller.registry import CONTROLLERS
 from controller.two_link import TwoLinkArm
 from core.measurement import MeasurementStage, measurement_from_spec
 from core.references import Reference, ReferenceCsvError, reference_from_spec
 from core.spec import InputFileError, SpecError, SpecReader, read_toml
 
-PLANT_JOINTS = 2  # the plant FMU is the paper's two-link arm
-MAX_SINUSOIDS = 4  # per joint, as the FMU offers
 TOP_LEVEL_KEYS = ("include", "scenario", "plant", "model", "reference", "measurement", "controllers", "hardware")
 
 
@@ -39,7 +39,8 @@ class Scenario:
     period_s: float
     controller: str  # the controller a plain `sofntsm run` uses
     plant_parameters: dict[str, float | bool]  # by FMU variable name
-    model: TwoLinkArm  # the controllers' nominal model
+    plant_keys: dict[str, str]  # FMU variable name -> the scenario key it comes from, for errors
+    model: RobotModel  # the controllers' nominal model; its joint count is the scenario's
     reference: Reference
     measurement_spec: dict[str, Any]
     controller_options: dict[str, Any]  # options dataclass per controller name
@@ -47,12 +48,16 @@ class Scenario:
     torque_limit_nm: tuple[float, ...]  # per joint, () for none
 
     @property
+    def n_joints(self) -> int:
+        return self.model.n_joints
+
+    @property
     def n_steps(self) -> int:
         return round(self.duration_s / self.period_s)
 
     def measurement(self) -> MeasurementStage:
         """A fresh measurement stage (its noise generator starts from the seed)."""
-        return measurement_from_spec(self.measurement_spec, PLANT_JOINTS)
+        return measurement_from_spec(self.measurement_spec, self.n_joints)
 
     def with_duration(self, duration_s: float) -> "Scenario":
         if not (math.isfinite(duration_s) and duration_s > 0):
@@ -107,16 +112,17 @@ def _build(path: Path, data: dict) -> Scenario:
         raise SpecError("scenario.duration_s", f"is shorter than one period ({period_s} s)")
     controller = run.string("controller", "sofntsm", choices=tuple(CONTROLLERS))
 
-    plant_parameters = _plant_parameters(table("plant"))
-    model = _model(table("model"))
+    model = _model(table("model"), path)
+    n_joints = model.n_joints
+    plant_parameters, plant_keys = _plant_parameters(table("plant"), data["plant"], n_joints)
     reference = reference_from_spec(data.get("reference", {}), model.n_joints, base_dir=path.parent)
     measurement_spec = data.get("measurement", {})
-    measurement_from_spec(measurement_spec, PLANT_JOINTS)  # checked now, built fresh per run
+    measurement_from_spec(measurement_spec, n_joints)  # checked now, built fresh per run
 
     hardware = table("hardware", required=False)
     hardware.allow_keys("actuation", "torque_limit_nm")
     actuation = hardware.string("actuation", "immediate", choices=("immediate", "next_period"))
-    torque_limit = tuple(hardware.numbers("torque_limit_nm", (), length=PLANT_JOINTS, positive=True))
+    torque_limit = tuple(hardware.numbers("torque_limit_nm", (), length=n_joints, positive=True))
 
     options_tables = table("controllers", required=False)
     options_tables.allow_keys(*CONTROLLERS)
@@ -131,66 +137,96 @@ def _build(path: Path, data: dict) -> Scenario:
 
     return Scenario(path=path, name=run.string("name", path.stem), description=run.string("description", ""),
                     duration_s=duration_s, period_s=period_s, controller=controller,
-                    plant_parameters=plant_parameters, model=model, reference=reference,
+                    plant_parameters=plant_parameters, plant_keys=plant_keys, model=model, reference=reference,
                     measurement_spec=measurement_spec, controller_options=controller_options,
                     actuation=actuation, torque_limit_nm=torque_limit)
 
 
-def _plant_parameters(plant: SpecReader) -> dict[str, float | bool]:
-    """The [plant] table as FMU parameters; the FMU checks physical admissibility again itself."""
-    plant.allow_keys("m1", "m2", "l1", "l2", "J1", "J2", "g", "q0", "qdot0", "max_step_s", "load_change",
-                     "disturbance")
-    values: dict[str, float | bool] = {}
-    for name in ("m1", "m2", "l1", "l2"):
-        values[name] = plant.number(name, positive=True)
-    for name in ("J1", "J2"):
-        values[name] = plant.number(name, nonnegative=True)
-    values["g"] = plant.number("g")
-    for name, fmu_name in (("q0", "q{}_start"), ("qdot0", "qdot{}_start")):
-        for j, value in enumerate(plant.numbers(name, length=PLANT_JOINTS), start=1):
-            values[fmu_name.format(j)] = value
-    values["max_step"] = plant.number("max_step_s", 1e-4, positive=True)
+GENERIC_PLANT_KEYS = ("q0", "qdot0", "max_step_s", "load_change", "disturbance")
 
-    values["load_change"] = plant.has("load_change")
+
+def _plant_parameters(plant: SpecReader, table: dict, n_joints: int) -> tuple[dict[str, float | bool], dict[str, str]]:
+    """The [plant] table as FMU parameters, with the scenario key of each. Keys other than the
+    generic ones are FMU parameters by name; names (and the values) are the FMU's to check, when
+    the plant is configured (core.plant_setup)."""
+    values: dict[str, float | bool] = {}
+    keys: dict[str, str] = {}
+
+    def put(fmu_name: str, value: float | bool, key: str) -> None:
+        values[fmu_name], keys[fmu_name] = value, key
+
+    for name, raw in table.items():
+        if name not in GENERIC_PLANT_KEYS:
+            value = plant.boolean(name) if isinstance(raw, bool) else plant.number(name)
+            put(name, value, f"{plant.key}.{name}")
+    for name, fmu_name in (("q0", "q{}_start"), ("qdot0", "qdot{}_start")):
+        if plant.has(name):
+            for j, value in enumerate(plant.numbers(name, length=n_joints), start=1):
+                put(fmu_name.format(j), value, f"{plant.key}.{name}")
+    put("max_step", plant.number("max_step_s", 1e-4, positive=True), f"{plant.key}.max_step_s")
+
+    put("load_change", plant.has("load_change"), f"{plant.key}.load_change")
     if plant.has("load_change"):
         load = plant.table("load_change")
         load.allow_keys("t_s", "m2")
-        values["t_load"] = load.number("t_s", nonnegative=True)
-        values["m2_load"] = load.number("m2", positive=True)
+        put("t_load", load.number("t_s", nonnegative=True), f"{load.key}.t_s")
+        put("m2_load", load.number("m2", positive=True), f"{load.key}.m2")
 
     if plant.has("disturbance"):
         seen = set()
         for entry in plant.tables("disturbance"):
             entry.allow_keys("joint", "offset", "sinusoids")
             joint = entry.integer("joint")
-            if not 1 <= joint <= PLANT_JOINTS:
-                raise SpecError(f"{entry.key}.joint", f"must be 1..{PLANT_JOINTS}, got {joint}")
+            if not 1 <= joint <= n_joints:
+                raise SpecError(f"{entry.key}.joint", f"must be 1..{n_joints}, got {joint}")
             if joint in seen:
                 raise SpecError(f"{entry.key}.joint", f"joint {joint} has a disturbance already")
             seen.add(joint)
-            values[f"d{joint}_offset"] = entry.number("offset", 0.0)
+            put(f"d{joint}_offset", entry.number("offset", 0.0), f"{entry.key}.offset")
             sinusoids = entry.tables("sinusoids") if entry.has("sinusoids") else []
-            if len(sinusoids) > MAX_SINUSOIDS:
-                raise SpecError(f"{entry.key}.sinusoids", f"at most {MAX_SINUSOIDS} per joint, got {len(sinusoids)}")
             for k, term in enumerate(sinusoids, start=1):
                 term.allow_keys("amplitude", "omega_rad_s", "frequency_hz", "phase_rad")
                 if term.has("omega_rad_s") == term.has("frequency_hz"):
                     raise SpecError(term.key, "give exactly one of omega_rad_s or frequency_hz")
                 omega = term.number("omega_rad_s") if term.has("omega_rad_s") else 2 * math.pi * term.number("frequency_hz")
-                values.update({f"d{joint}_amp{k}": term.number("amplitude"), f"d{joint}_omega{k}": omega,
-                               f"d{joint}_phase{k}": term.number("phase_rad", 0.0)})
-    return values
+                put(f"d{joint}_amp{k}", term.number("amplitude"), f"{entry.key}.sinusoids")
+                put(f"d{joint}_omega{k}", omega, f"{entry.key}.sinusoids")
+                put(f"d{joint}_phase{k}", term.number("phase_rad", 0.0), f"{entry.key}.sinusoids")
+    return values, keys
 
 
-def _model(model: SpecReader) -> TwoLinkArm:
-    kind = model.string("type", choices=("two_link",))
-    model.allow_keys("type", "m1", "m2", "l1", "l2", "J1", "J2", "g")
+MODELS_DIR = Path(controller.__file__).parent / "models"  # URDFs shipped with the project
+
+
+def _model(model: SpecReader, path: Path) -> RobotModel:
+    kind = model.string("type", choices=("two_link", "urdf"))
     if kind == "two_link":
+        model.allow_keys("type", "m1", "m2", "l1", "l2", "J1", "J2", "g")
         return TwoLinkArm(m1=model.number("m1", positive=True), m2=model.number("m2", positive=True),
                           l1=model.number("l1", positive=True), l2=model.number("l2", positive=True),
                           J1=model.number("J1", nonnegative=True), J2=model.number("J2", nonnegative=True),
                           g=model.number("g"))
-    raise AssertionError(kind)
+    model.allow_keys("type", "urdf")
+    return _urdf_model(model.string("urdf"), path, f"{model.key}.urdf")
+
+
+def _urdf_model(name: str, path: Path, key: str) -> RobotModel:
+    """The URDF relative to the scenario file, or (a bare name) one of controller/models."""
+    candidates = [path.parent / name]
+    if Path(name).name == name:
+        candidates += [MODELS_DIR / name, MODELS_DIR / f"{name}.urdf"]
+    urdf = next((c for c in candidates if c.is_file()), None)
+    if urdf is None:
+        raise SpecError(key, "no such file: " + " nor ".join(str(c) for c in candidates))
+    from controller.urdf_model import UrdfModel  # Pinocchio only when a scenario asks for it
+
+    try:
+        return UrdfModel(urdf)
+    except ImportError:
+        raise SpecError(key, "a URDF model needs Pinocchio: install the urdf extra "
+                             "(pip install 'sofntsm-hil[urdf]')") from None
+    except (ValueError, RuntimeError) as error:
+        raise SpecError(key, f"{urdf}: {str(error).strip().splitlines()[0]}") from None
 
 
 def options_from_table(options_class: type, spec: SpecReader) -> Any:

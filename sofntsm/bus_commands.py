@@ -74,7 +74,7 @@ def _scenario_and_config(args):
     scenario = load_scenario(args.scenario)
     if getattr(args, "duration", None) is not None:
         scenario = scenario.with_duration(args.duration)
-    return scenario, resolve_drive_config(args.drives)
+    return scenario, resolve_drive_config(args.drives, scenario.n_joints)
 
 
 # --- plant side ----------------------------------------------------------------------------------

@@ -17,12 +17,13 @@ import numpy as np
 
 from controller.base import Controller
 from controller.registry import CONTROLLERS
-from plant_fmu.plant import PlantFmu, PlantParameterError
+from plant_fmu.plant import PlantFmu
 from core.hardware import DirectHardware, HardwareInterface
+from core.plant_setup import configure_plant
 from core.events import Event
 from core.loop import GridReference, RunResult, run_loop
 from core.metrics import RunMetrics, compute_metrics
-from core.scenario import Scenario, ScenarioError
+from core.scenario import Scenario
 
 PAPER_CONTROLLERS = ("sofntsm", "boukattaya", "mobayen")  # the paper's Section 4 comparison
 
@@ -49,14 +50,6 @@ def make_controller(scenario: Scenario, name: str, reference=None) -> Controller
     controller_class, _ = CONTROLLERS[name]
     return controller_class(scenario.model, reference or scenario.reference, scenario.controller_options[name],
                             period_s=scenario.period_s)
-
-
-def configure_plant(plant: PlantFmu, scenario: Scenario) -> None:
-    try:
-        plant.set_parameters(scenario.plant_parameters)
-        plant.reset()  # the FMU checks every value now, before anything runs
-    except PlantParameterError as error:
-        raise ScenarioError(scenario.path, "plant", str(error)) from None
 
 
 def run_with_hardware(scenario: Scenario, controller_name: str, hardware: HardwareInterface,

@@ -105,3 +105,22 @@ def test_noise_case_stays_bounded():
     # and the controller did see noisy positions
     measured_minus_true = run.result.trace["q"] - run.result.trace["q_true"]
     assert 0.02 < measured_minus_true.std() < 0.045
+
+
+def test_the_urdf_of_table_1_tracks_as_the_analytic_model(tmp_path, sofntsm_run):
+    """[model] type = "urdf": controller/models/two_link_paper.urdf is eq. 22 with Table 1's nominal
+    values (J1, J2 as reflected rotor inertias), the same model as type = "two_link" up to rounding,
+    so the run on the two-link FMU follows the analytic model's run to rounding too."""
+    text = (SCENARIOS / "paper.toml").read_text()
+    path = tmp_path / "paper_urdf.toml"
+    path.write_text(text[: text.index("[model]")] + '[model]\ntype = "urdf"\nurdf = "two_link_paper.urdf"\n\n'
+                    + text[text.index("# eq. (23)"):])
+    scenario = load_scenario(path)
+    assert type(scenario.model).__name__ == "UrdfModel" and scenario.n_joints == 2
+    run = run_direct(scenario, "sofntsm")
+    expected, actual = sofntsm_run.result.trace, run.result.trace
+    assert run.result.safe_stop is None and actual.length == expected.length
+    np.testing.assert_allclose(actual["q_true"], expected["q_true"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(actual["tau"], expected["tau"], rtol=0, atol=1e-8)
+    for metric, per_joint in sofntsm_run.metrics.to_dict().items():
+        assert run.metrics.to_dict()[metric] == pytest.approx(per_joint, rel=1e-6), metric

@@ -1,6 +1,8 @@
 """A bad scenario file: one clear line naming the file, the key and the problem, exit code 2, no
 traceback, and no run folder written."""
 
+import dataclasses
+import sys
 from pathlib import Path
 
 import pytest
@@ -35,8 +37,10 @@ def run_cli(capsys, tmp_path, scenario: Path, *extra: str):
     ("[controllers.sofntsm]\np = 5.0\n", "controllers.sofntsm.p", "expected an integer"),
     ('[controllers.sofntsm]\nk1 = 3.0\n', "controllers.sofntsm.k1", "expected an array"),
     ("[scenario]\ncontroller = \"lqr\"\n", "scenario.controller", "is not one of"),
-    # physically inadmissible values
+    # physically inadmissible values (the FMU's parameters are the FMU's to check, when configured)
     ("[plant]\nm2 = -1.5\n", "plant.m2", "must be > 0"),
+    ("[plant.load_change]\nm2 = 0.0\n", "plant.load_change.m2", "must be > 0"),
+    ("[plant]\nl2 = 0.0\n", "plant.l2", "l2 must be > 0"),
     ("[plant]\nq0 = [0.2, nan]\n", "plant.q0[1]", "must be finite"),
     ("[plant]\nqdot0 = [0.0]\n", "plant.qdot0", "expected 2 values"),
     # gain matrices of the wrong size
@@ -46,6 +50,11 @@ def run_cli(capsys, tmp_path, scenario: Path, *extra: str):
     ("[controllers.sofntsm]\np = 5\nq = 5\n", "controllers.sofntsm", "q/p must lie in (1/2, 1)"),
     ("[controllers.sofntsm]\np = 7\nq = 3\n", "controllers.sofntsm", "q/p must lie in (1/2, 1)"),
     ("[controllers.sofntsm]\np = 6\nq = 5\n", "controllers.sofntsm", "p must be a positive odd integer"),
+    # what the plant FMU does not offer
+    ("[plant]\nload_change = 1\n", "plant.load_change", "expected a table"),
+    ("[[plant.disturbance]]\njoint = 3\n", "plant.disturbance[0].joint", "must be 1..2"),
+    ("[[plant.disturbance]]\njoint = 1\nsinusoids = [" + "{ amplitude = 1.0, omega_rad_s = 1.0 }, " * 5 + "]\n",
+     "plant.disturbance[0].sinusoids", "more sinusoid terms than the plant FMU offers for joint 1 (4: d1_amp1..d1_amp4)"),
     # the reference
     ('[[reference.joints]]\nterms = [{ type = "ramp", slope = 1.0 }]\n', "reference.joints", "expected 2 joints"),
 ])
@@ -87,14 +96,57 @@ def test_not_toml_and_no_file(capsys, tmp_path):
 
 def test_error_in_an_included_file_names_that_file(capsys, tmp_path):
     base = tmp_path / "base.toml"
-    base.write_text(PAPER.read_text().replace("m1 = 0.5 ", "m1 = -0.5 "))
+    base.write_text(PAPER.read_text().replace("q0 = [0.2, 2.1] ", "q0 = [0.2, inf] "))
     child = tmp_path / "child.toml"
     child.write_text(f'include = "{base.name}"\n[scenario]\nname = "child"\n')
     code, lines, _ = run_cli(capsys, tmp_path, child)
     assert code == EXIT_BAD_INPUT and len(lines) == 1
-    assert lines[0].startswith(f"sofntsm run: {base.resolve()}: plant.m1: must be > 0")
+    assert lines[0].startswith(f"sofntsm run: {base.resolve()}: plant.q0[1]: must be finite")
 
 
 def test_bad_duration_on_the_command_line(capsys, tmp_path):
     code, lines, _ = run_cli(capsys, tmp_path, PAPER, "--duration", "-1")
     assert code == EXIT_BAD_INPUT and "scenario.duration_s: must be > 0" in lines[0]
+
+
+def _with_model(tmp_path, model: str, name: str = "urdf.toml") -> Path:
+    """The paper scenario with its [model] table replaced (an include would merge the tables)."""
+    text = PAPER.read_text()
+    path = tmp_path / name
+    path.write_text(text[: text.index("[model]")] + model + "\n" + text[text.index("# eq. (23)"):])
+    return path
+
+
+def test_a_urdf_model_file_that_is_not_there(capsys, tmp_path):
+    scenario = _with_model(tmp_path, '[model]\ntype = "urdf"\nurdf = "no_such_arm.urdf"\n')
+    code, lines, _ = run_cli(capsys, tmp_path, scenario)
+    assert code == EXIT_BAD_INPUT and len(lines) == 1
+    assert lines[0].startswith(f"sofntsm run: {scenario}: model.urdf: no such file: {tmp_path / 'no_such_arm.urdf'} nor ")
+
+
+def test_a_urdf_model_without_pinocchio_is_one_line(capsys, tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "pinocchio", None)  # import pinocchio raises ImportError
+    scenario = _with_model(tmp_path, '[model]\ntype = "urdf"\nurdf = "two_link_paper.urdf"\n')
+    code, lines, _ = run_cli(capsys, tmp_path, scenario)
+    assert code == EXIT_BAD_INPUT
+    assert lines == [f"sofntsm run: {scenario}: model.urdf: a URDF model needs Pinocchio: install the urdf extra "
+                     "(pip install 'sofntsm-hil[urdf]')"]
+
+
+def test_a_urdf_model_takes_no_two_link_keys(capsys, tmp_path):
+    scenario = _with_model(tmp_path, '[model]\ntype = "urdf"\nurdf = "two_link_paper.urdf"\nm1 = 0.4\n')
+    code, lines, _ = run_cli(capsys, tmp_path, scenario)
+    assert code == EXIT_BAD_INPUT and lines[0].startswith(f"sofntsm run: {scenario}: model.m1: unknown key")
+
+
+def test_a_model_of_another_joint_count_than_the_plant_fmu(fmu3):
+    from controller.urdf_model import UrdfModel
+    from core.plant_setup import configure_plant
+    from core.scenario import ScenarioError, load_scenario
+    from plant_fmu.plant import PlantFmu
+
+    paper = load_scenario(PAPER)
+    six = dataclasses.replace(paper, model=UrdfModel(PAPER.parents[1] / "controller" / "models" / "six_joint_arm.urdf"))
+    with PlantFmu(fmu3) as plant, pytest.raises(ScenarioError) as error:
+        configure_plant(plant, six)
+    assert str(error.value) == f"{PAPER}: model: has 6 joints, the plant FMU {fmu3.name} has 2"
