@@ -99,7 +99,7 @@ class Boukattaya(TrackingController):
 
         drive = float(np.linalg.norm(s)) * float(np.linalg.norm(edot)) ** (o.eta2 - 1.0)
         self._a_hat = a_hat + self.period_s * self._lambdas * drive * np.array([1.0, norm_q, qdot_sq])
-        self._last = dict(e=e, edot=edot, s=s, a_hat=a_hat, tau_eq=tau_eq, tau_au=tau_au, tau=tau)
+        self._last = dict(e=e, edot=edot, s=s, a_hat=a_hat, tau_eq=tau_eq, tau_au=tau_au)
         return tau
 
     def signals(self) -> dict[str, np.ndarray]:

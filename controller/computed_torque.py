@@ -56,7 +56,7 @@ class ComputedTorque(TrackingController):
         e, edot = q - ref.q, qdot - ref.qd
         command = ref.qdd - self._kd * edot - self._kp * e
         tau = self._clamp(self.model.M(q) @ command + self.model.h(q, qdot))
-        self._last = dict(e=e, edot=edot, tau=tau)
+        self._last = dict(e=e, edot=edot)  # tau is what step returns: the loop records it
         return tau
 
     def signals(self) -> dict[str, np.ndarray]:

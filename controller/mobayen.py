@@ -105,7 +105,7 @@ class Mobayen(TrackingController):
         self._upsilon_a = upsilon_a + self.period_s * gamma_hat * np.sign(w)
         self._gamma_hat = gamma_hat + self.period_s * o.kappa * float(np.linalg.norm(w))
         self._last = dict(e=e, edot=edot, r=r, w=w, upsilon_a=upsilon_a,
-                          gamma_hat=np.array([gamma_hat]), tau=tau)
+                          gamma_hat=np.array([gamma_hat]))
         return tau
 
     def signals(self) -> dict[str, np.ndarray]:

@@ -198,12 +198,12 @@ class Sofntsm(TrackingController):
     def signals(self) -> dict[str, np.ndarray]:
         if self._last is None:
             return {}
-        per_joint, sigma, qddot_est, v_hat, tau, tau_dot = self._last
+        per_joint, sigma, qddot_est, v_hat, _, tau_dot = self._last
         e, edot, eddot, s, lam = (np.array(column) for column in zip(*per_joint))
         return {
             "e": e, "edot": edot, "eddot": eddot, "s": s, "sigma": np.array(sigma),
             "lambda": lam, "qddot_est": np.array(qddot_est), "v_hat": np.array(v_hat),
-            "tau": np.array(tau), "tau_dot": np.array(tau_dot),
+            "tau_dot": np.array(tau_dot),  # tau is what step returns: the loop records it
         }
 
     def _clamped(self, tau: list[float]) -> list[float]:

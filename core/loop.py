@@ -22,6 +22,18 @@ class RunResult:
     events: list[Event] = field(default_factory=list)
 
 
+class SignalClash(ValueError):
+    """Two sources of the trace give a signal of the same name: one would overwrite the other."""
+
+
+def _check_signal_names(measured: dict, hardware: dict, controller: dict) -> None:
+    for name in sorted(measured.keys() & hardware.keys()):
+        raise SignalClash(f"trace signal {name!r}: the hardware's diagnostics give one of the loop's own names")
+    for name in sorted((measured.keys() | hardware.keys()) & controller.keys()):
+        source = "measured (the loop's)" if name in measured else "hardware (diagnostics)"
+        raise SignalClash(f"trace signal {name!r}: the controller gives one of the {source} signals")
+
+
 class GridReference:
     """A reference evaluated once, vectorized, on the loop's time grid t_k = t0 + k dt; calls at
     those instants are table look-ups, calls elsewhere are passed through."""
@@ -43,7 +55,9 @@ class GridReference:
 def run_loop(controller: Controller, hardware: HardwareInterface, reference: Reference, period_s: float,
              n_steps: int, t0: float = 0.0, on_step: Callable[[int], None] | None = None) -> RunResult:
     """Run n_steps control periods from t0 (s). A SafeStop (from the hardware or the torque check)
-    ends the run in the safe state with the trace kept up to the last complete period."""
+    ends the run in the safe state with the trace kept up to the last complete period. Signals of
+    the same name from the loop, the hardware and the controller are a SignalClash, raised at the
+    first period before any torque is written, the hardware stopped."""
     trace = Trace(n_steps)
     result = RunResult(trace)
     hardware.start(t0)
@@ -58,12 +72,18 @@ def run_loop(controller: Controller, hardware: HardwareInterface, reference: Ref
             desired = reference(t)
             values = {"t": t, "q": sample.q, "qdot": sample.qdot, "q_desired": desired.q,
                       "qdot_desired": desired.qd, "tau": tau}
-            values.update(hardware.diagnostics())
-            values.update(controller.signals())
+            diagnostics, signals = hardware.diagnostics(), controller.signals()
+            if not k:  # the names are fixed from the first period on: none may overwrite another
+                _check_signal_names(values, diagnostics, signals)
+            values.update(diagnostics)
+            values.update(signals)
             hardware.write(tau)
             trace.record(k, values)
             if on_step is not None:
                 on_step(k)
+    except SignalClash:
+        hardware.stop()
+        raise
     except SafeStop as stop:
         hardware.stop()
         result.safe_stop = str(stop)

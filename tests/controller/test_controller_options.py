@@ -93,7 +93,7 @@ def test_registry_builds_each_controller_with_defaults(name):
     tau = controller.step(0.0, q0, qdot0)
     assert tau.shape == (2,) and np.all(np.isfinite(tau))
     signals = controller.signals()
-    np.testing.assert_array_equal(signals["tau"], tau)
+    assert "tau" not in signals  # the torque step returns is the loop's to record (core.loop: no clash)
     assert all(np.all(np.isfinite(value)) for value in signals.values())
 
 

@@ -173,7 +173,7 @@ def test_signals_are_the_last_step():
     signals = controller.signals()
     reference = PaperReference()(DT)
     np.testing.assert_allclose(signals["e"], q0 + DT * qdot0 - reference.q)
-    np.testing.assert_allclose(signals["tau"], tau1)
+    assert "tau" not in signals  # tau1 is what step returned: the loop records it
     # the torque of step 1 is the integral (12) advanced from step 0 by its derivative
     np.testing.assert_allclose(tau1, tau0 + DT * signals_after_first_step(arm, q0, qdot0))
     for name in ("edot", "eddot", "s", "sigma", "lambda", "qddot_est", "tau_dot"):

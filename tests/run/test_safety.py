@@ -10,7 +10,7 @@ from controller.reference import ReferenceSample
 from plant_fmu.plant import PlantFmu
 from sofntsm.cli import EXIT_SAFE_STOP, main
 from core.hardware import DirectHardware
-from core.loop import run_loop
+from core.loop import SignalClash, run_loop
 from core.measurement import Identity
 
 PAPER = (Path(__file__).parents[2] / "scenarios" / "paper.toml").resolve()
@@ -48,7 +48,7 @@ class RecordingPlant(PlantFmu):
         super().__init__()
         self.torques = []
 
-    def step(self, t, dt, tau, tau_ext=(0.0, 0.0)):
+    def step(self, t, dt, tau, tau_ext=None):
         self.torques.append(np.array(tau, dtype=float))
         return super().step(t, dt, tau, tau_ext)
 
@@ -69,6 +69,32 @@ def test_torque_over_the_limit_is_clamped_and_counted():
         run_loop(FailingController(fail_at=10**9), hardware, StillReference(), 1e-3, 50)
     assert hardware.clamped_commands == 50
     np.testing.assert_array_equal(plant.torques[0], [10.0, 5.0])
+
+
+class ClashingController(FailingController):
+    def __init__(self, signal: str):
+        super().__init__(fail_at=10**9)
+        self.signal = signal
+
+    def signals(self):
+        return {"s": np.zeros(2), self.signal: np.ones(2)}
+
+
+@pytest.mark.parametrize("signal, source", [("tau", "measured"), ("q", "measured"), ("q_true", "hardware"),
+                                            ("m2_actual", "hardware")])
+def test_a_controller_signal_may_not_overwrite_a_measured_or_hardware_one(signal, source):
+    with RecordingPlant() as plant:
+        hardware = DirectHardware(plant, 1e-3, Identity())
+        with pytest.raises(SignalClash, match=rf"trace signal '{signal}': the controller gives one of the {source}"):
+            run_loop(ClashingController(signal), hardware, StillReference(), 1e-3, 10)
+    assert plant.torques == []  # found at the first period, before any torque reached the plant
+
+
+def test_distinct_controller_signals_are_recorded_beside_the_others():
+    with RecordingPlant() as plant:
+        result = run_loop(ClashingController("s_extra"), DirectHardware(plant, 1e-3, Identity()), StillReference(),
+                          1e-3, 10)
+    assert {"s", "s_extra", "q", "tau", "q_true", "m2_actual"} <= set(result.trace.names())
 
 
 @pytest.mark.filterwarnings("ignore:overflow encountered")
