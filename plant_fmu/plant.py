@@ -134,11 +134,21 @@ class PlantFmu:
         self._out_vr = (ctypes.c_uint * len(out_refs))(*out_refs)
         self._out_values = (ctypes.c_double * self._n_out)()
         self._out = np.ctypeslib.as_array(self._out_values)
+        n = self.n_joints
+        self._slices = tuple(slice(k * n, (k + 1) * n) for k in range(4))  # q, qdot, qddot, tau_d in _out
         self._extra_slots = tuple((name, 4 * self.n_joints + k) for k, name in enumerate(self.signals.extras))
         self._ext_applied = False  # nonzero external torques are in the input buffer
         self._flags = [ctypes.c_bool() for _ in range(3)]
         self._last_time = ctypes.c_double()
-        self._step_args_fmi3 = tuple(ctypes.byref(f) for f in self._flags) + (ctypes.byref(self._last_time),)
+        # the per-step calls' arguments, fixed: FMI 3 adds the value counts and doStep's out-arguments
+        set_args = [self._instance, self._in_vr, len(in_refs), self._in_values]
+        get_args = [self._instance, self._out_vr, len(out_refs), self._out_values]
+        self._step_tail: tuple = ()
+        if self.fmi_version == 3:
+            set_args.append(self._n_in)
+            get_args.append(self._n_out)
+            self._step_tail = tuple(ctypes.byref(f) for f in self._flags) + (ctypes.byref(self._last_time),)
+        self._set_args, self._get_args = tuple(set_args), tuple(get_args)
         self._fresh = True  # instantiated and never initialized: reset() need not fmiReset first
 
     # --- logging -----------------------------------------------------------------------------
@@ -185,9 +195,9 @@ class PlantFmu:
         return self.signals.units
 
     def _state(self, t: float) -> PlantState:
-        y, n = self._out.copy(), self.n_joints
-        extras = {name: float(y[k]) for name, k in self._extra_slots}
-        return PlantState(t, y[:n], y[n:2 * n], y[2 * n:3 * n], y[3 * n:4 * n], extras)
+        y = self._out.copy()
+        q, qdot, qddot, tau_d = self._slices
+        return PlantState(t, y[q], y[qdot], y[qddot], y[tau_d], {name: float(y[k]) for name, k in self._extra_slots})
 
     # --- parameters --------------------------------------------------------------------------
     @property
@@ -247,15 +257,10 @@ class PlantFmu:
         self._in[:] = 0.0
         self._ext_applied = False
         warnings = self._warnings
-        status = self._get_outputs()
+        status = self._c_get(*self._get_args)
         if status:
             self._check(status, "reading the initial outputs", warnings)
         return self._state(start_time)
-
-    def _get_outputs(self) -> int:
-        if self.fmi_version == 3:
-            return self._c_get(self._instance, self._out_vr, len(self._out_vr), self._out_values, self._n_out)
-        return self._c_get(self._instance, self._out_vr, len(self._out_vr), self._out_values)
 
     def step(self, t: float, dt: float, tau, tau_ext=None) -> PlantState:
         """Apply tau (N m per joint, held over the step) and tau_ext (N m, none: zero) from t to
@@ -273,22 +278,15 @@ class PlantFmu:
         if not math.isfinite(sum(torques)):  # a sum is non-finite if any term is (or it overflows)
             raise PlantError(f"non-finite torque at t = {t} s: tau = {list(tau)}, tau_ext = {tau_ext!r}")
         values[0:len(torques)] = torques
-        instance, n_vr_in, n_in = self._instance, len(self._in_vr), self._n_in
         self._log_t, warnings = t + dt, self._warnings
         # each call's status on its own: after a warning the next call still runs
-        if self.fmi_version == 3:
-            status = self._c_set(instance, self._in_vr, n_vr_in, values, n_in)
-            if status:
-                self._check(status, f"setting the torques at t = {t} s", warnings)
-            status = self._c_do_step(instance, t, dt, False, *self._step_args_fmi3)
-        else:
-            status = self._c_set(instance, self._in_vr, n_vr_in, values)
-            if status:
-                self._check(status, f"setting the torques at t = {t} s", warnings)
-            status = self._c_do_step(instance, t, dt, False)
+        status = self._c_set(*self._set_args)
+        if status:
+            self._check(status, f"setting the torques at t = {t} s", warnings)
+        status = self._c_do_step(self._instance, t, dt, False, *self._step_tail)
         if status:
             self._check(status, f"step from t = {t} s failed", warnings)
-        status = self._get_outputs()
+        status = self._c_get(*self._get_args)
         if status:
             self._check(status, f"reading the outputs at t = {t + dt} s", warnings)
         return self._state(t + dt)
