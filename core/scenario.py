@@ -2,7 +2,11 @@
 
 Every problem is reported as one ScenarioError naming the file, the key and the problem. A scenario
 may start from another with `include = "base.toml"`: the base is read (and checked) first, then this
-file's tables are merged over it key by key (arrays and values replace, tables merge)."""
+file's tables are merged over it key by key (arrays and values replace, tables merge).
+
+The joint count is the [model]'s. What only the plant FMU can tell (its parameter names, how many
+sinusoid terms it offers, its joint count) is checked when the plant is configured
+(core.plant_setup), with the same kind of error."""
 
 from __future__ import annotations
 
