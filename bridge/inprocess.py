@@ -21,12 +21,13 @@ from bridge.lockstep import LockstepBus
 from bridge.protocols import BusMaster, VirtualDrives
 from bridge.timing import Mode
 from plant_fmu.plant import PlantFmu
-from core.scenario import PLANT_JOINTS, Scenario
+from core.plant_setup import configure_plant
+from core.scenario import Scenario
 
 
-def resolve_drive_config(drive_config: DriveConfig | str | Path | None) -> DriveConfig:
+def resolve_drive_config(drive_config: DriveConfig | str | Path | None, n_joints: int) -> DriveConfig:
     config = drive_config if isinstance(drive_config, DriveConfig) else load_drive_config(drive_config)
-    config.check_joint_count(PLANT_JOINTS)
+    config.check_joint_count(n_joints)
     return config
 
 
@@ -81,7 +82,7 @@ class InProcessBus:
                  mode: Mode = "lockstep", can_log: str | Path | None = None, plant: PlantFmu | None = None,
                  spec: BusSpec | None = None, synchronous: bool | None = None, wrap_drive_bus=None,
                  wrap_master_bus=None):
-        self.config = resolve_drive_config(drive_config)
+        self.config = resolve_drive_config(drive_config, scenario.n_joints)
         self.protocol = protocols.for_config(self.config)
         if synchronous is None:
             synchronous = mode == "lockstep" and spec is None
@@ -95,7 +96,7 @@ class InProcessBus:
         self.recorder = self.drives = self.master = self.drive_thread = None
         self._buses = []
         try:
-            self.plant.set_parameters(scenario.plant_parameters)
+            configure_plant(self.plant, scenario)  # the plant's joint count against the scenario's too
             if can_log:
                 self.recorder = CanLogRecorder(self.spec, can_log, bus=LockstepBus(self.spec.channel) if synchronous else None)
             # real time: the master sees its own (periodic) SYNCs, the time base of its periods; its bus
@@ -112,7 +113,8 @@ class InProcessBus:
             self.master: BusMaster = self.protocol.master(
                 self.master_bus, self.config, scenario.period_s, actuation=scenario.actuation, mode=mode,
                 torque_limit_nm=scenario.torque_limit_nm,
-                diagnostics=self.drives.diagnostics if mode == "lockstep" else None, bus_name=str(self.spec))
+                diagnostics=self.drives.diagnostics if mode == "lockstep" else None, events=self.drives.events,
+                bus_name=str(self.spec))
             self.drive_thread = DriveThread(self.drives, self._buses[-1])
             self.drive_thread.start()
         except BaseException:

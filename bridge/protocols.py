@@ -74,6 +74,9 @@ class VirtualDrives(Protocol):
     def diagnostics(self) -> dict:
         """The plant's true state at the last sampling instant (DirectHardware.diagnostics' keys)."""
 
+    def events(self) -> list:
+        """The plant's events (core.events.Event) since the last call."""
+
     def close(self) -> None: ...
 
 
@@ -91,7 +94,10 @@ class DriveProtocol(Protocol):
 
     def master(self, bus: can.BusABC, config: DriveConfig, period_s: float, *, actuation: str, mode: Mode,
                torque_limit_nm: Sequence[float] = (), diagnostics: Callable[[], dict] | None = None,
-               startup_timeout_s: float = 10.0, bus_name: str = "") -> BusMaster: ...
+               events: Callable[[], list] | None = None, startup_timeout_s: float = 10.0,
+               bus_name: str = "") -> BusMaster:
+        """diagnostics, events: the plant side's, where it is in this process (the virtual drives);
+        None with real drives."""
 
     def virtual_drives(self, bus: can.BusABC, plant: PlantFmu, config: DriveConfig, measurement: MeasurementStage,
                        mode: Mode) -> VirtualDrives: ...

@@ -1,5 +1,6 @@
 """The only way the rest of the project touches the plant FMU: set parameters from a mapping,
-reset, then step(t, dt, tau) -> PlantState.
+reset, then step(t, dt, tau) -> PlantState. The joint count, the signals' value references and
+units come from the FMU's model description (plant_fmu.signals has the convention).
 
 Loading and instantiation go through FMPy's FMU3Slave / FMU2Slave. The per-step calls use the
 ctypes functions FMPy has loaded, with argument buffers allocated once: FMPy's own set/get helpers
@@ -9,8 +10,11 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
+import re
 import shutil
 import tempfile
+from collections import deque
 from collections.abc import Mapping
 from pathlib import Path
 from typing import NamedTuple
@@ -24,35 +28,55 @@ from fmpy.fmi3 import FMU3Slave
 from fmpy.logging import addLoggerProxy
 
 from .build import build_fmu
+from .errors import PlantError, PlantParameterError
+from .signals import PlantSignals, discover_signals
 
-INPUTS = ("tau1", "tau2", "tau_ext1", "tau_ext2")
-OUTPUTS = ("q1", "q2", "qdot1", "qdot2", "qddot1", "qddot2", "tau_d1", "tau_d2", "m2_actual")
-N_JOINTS = 2
-
-
-class PlantError(RuntimeError):
-    """The FMU refused a call; the message is the FMU's own, naming the variable where there is one."""
-
-
-class PlantParameterError(PlantError, ValueError):
-    """A parameter mapping named an unknown variable or gave a value the FMU does not accept."""
-
-    def __init__(self, name: str, problem: str):
-        super().__init__(f"FMU parameter {name!r}: {problem}")
-        self.name = name
+__all__ = ["PlantError", "PlantFmu", "PlantParameterError", "PlantState"]
 
 
 class PlantState(NamedTuple):
     t: float  # s
-    q: np.ndarray  # rad
+    q: np.ndarray  # rad, one per joint
     qdot: np.ndarray  # rad/s
     qddot: np.ndarray  # rad/s², diagnostics only: a drive does not report it
     tau_d: np.ndarray  # N m, the disturbance torque the plant applied
-    m2: float  # kg, mass of link 2 in effect
+    extras: dict[str, float]  # the FMU's other outputs by variable name (units: PlantFmu.units)
 
 
-def _state(t: float, y: np.ndarray) -> PlantState:
-    return PlantState(t, y[0:2], y[2:4], y[4:6], y[6:8], float(y[8]))
+class PlantMessage(NamedTuple):
+    """What the FMU logged that is not an error: its events (category logEvents) and warnings."""
+
+    t_s: float  # s, the end of the step it came in (the start time for a reset)
+    severity: str  # "info" (an event) or "warning"
+    category: str  # the FMU's log category
+    text: str  # the FMU's own words
+
+
+FMI_OK, FMI_WARNING = 0, 1  # fmi2Status / fmi3Status; Discard and worse: the call did not do its job
+EVENT_CATEGORY = "logEvents"
+
+
+UNZIP_PREFIX = "sofntsm-plant-"  # + owner PID + "-": the FMU's unpacked files, in the temporary folder
+_UNZIP_DIR = re.compile(rf"{UNZIP_PREFIX}([0-9]+)-.*")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def remove_stale_unzip_dirs() -> None:
+    """A killed process (SIGKILL) leaves its unpacked FMU behind: remove those of processes gone."""
+    root = Path(tempfile.gettempdir())
+    for folder in root.glob(f"{UNZIP_PREFIX}*-*"):
+        match = _UNZIP_DIR.fullmatch(folder.name)
+        if match and folder.is_dir() and not _alive(int(match.group(1))):
+            shutil.rmtree(folder, ignore_errors=True)
 
 
 class PlantFmu:
@@ -63,8 +87,14 @@ class PlantFmu:
         self.model_description = read_model_description(self.fmu_path)
         self.fmi_version = int(self.model_description.fmiVersion[0])
         self._variables = {v.name: v for v in self.model_description.modelVariables}
-        self._unzipdir = extract(self.fmu_path, unzipdir=tempfile.mkdtemp(prefix="sofntsm-plant-"))
-        self._messages: list[str] = []
+        self.signals: PlantSignals = discover_signals(self.model_description)
+        self.n_joints = self.signals.n_joints
+        remove_stale_unzip_dirs()
+        self._unzipdir = extract(self.fmu_path, unzipdir=tempfile.mkdtemp(prefix=f"{UNZIP_PREFIX}{os.getpid()}-"))
+        self._messages: list[str] = []  # the FMU's warnings and errors: details of a failure
+        self._log: deque[PlantMessage] = deque()  # events and warnings not yet taken (take_messages)
+        self._log_t = 0.0  # s, the time logged messages are given: the end of the current call's step
+        self._warnings = 0  # warnings logged, to tell whether a warning status came with a message
         self._parameters: dict[str, float | bool] = {}
 
         common = dict(guid=self.model_description.guid, unzipDirectory=self._unzipdir,
@@ -73,7 +103,7 @@ class PlantFmu:
         if self.fmi_version == 3:
             self._fmu = FMU3Slave(**common)
             self._log_callback = self._fmi3_logger  # kept referenced: ctypes does not keep it alive
-            self._fmu.instantiate(logMessage=self._fmi3_logger)
+            self._fmu.instantiate(loggingOn=True, logMessage=self._fmi3_logger)  # for logEvents
             prefix, set_real, get_real = "fmi3", "fmi3SetFloat64", "fmi3GetFloat64"
             self._set_parameter_real = self._fmu.setFloat64
         else:
@@ -84,7 +114,7 @@ class PlantFmu:
             callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
             addLoggerProxy(ctypes.byref(callbacks))  # formats the variadic FMI 2 message in C
             self._callbacks = callbacks
-            self._fmu.instantiate(callbacks=callbacks)
+            self._fmu.instantiate(callbacks=callbacks, loggingOn=True)  # for logEvents
             prefix, set_real, get_real = "fmi2", "fmi2SetReal", "fmi2GetReal"
             self._set_parameter_real = self._fmu.setReal
 
@@ -93,36 +123,86 @@ class PlantFmu:
         self._c_get = functions[get_real]
         self._c_do_step = functions[f"{prefix}DoStep"]
         self._instance = self._fmu.component
-        self._in_vr = (ctypes.c_uint * len(INPUTS))(*(self._variables[n].valueReference for n in INPUTS))
-        self._in_values = (ctypes.c_double * len(INPUTS))()
-        self._out_vr = (ctypes.c_uint * len(OUTPUTS))(*(self._variables[n].valueReference for n in OUTPUTS))
-        self._out_values = (ctypes.c_double * len(OUTPUTS))()
+        inputs, outputs = self.signals.inputs, self.signals.outputs
+        self._n_in = sum(signal.size for signal in inputs)
+        self._n_out = sum(signal.size for signal in outputs)
+        in_refs = [vr for signal in inputs for vr in signal.value_references]
+        out_refs = [vr for signal in outputs for vr in signal.value_references]
+        self._in_vr = (ctypes.c_uint * len(in_refs))(*in_refs)
+        self._in_values = (ctypes.c_double * self._n_in)()
+        self._in = np.ctypeslib.as_array(self._in_values)
+        self._out_vr = (ctypes.c_uint * len(out_refs))(*out_refs)
+        self._out_values = (ctypes.c_double * self._n_out)()
         self._out = np.ctypeslib.as_array(self._out_values)
+        n = self.n_joints
+        self._slices = tuple(slice(k * n, (k + 1) * n) for k in range(4))  # q, qdot, qddot, tau_d in _out
+        self._extra_slots = tuple((name, 4 * self.n_joints + k) for k, name in enumerate(self.signals.extras))
+        self._ext_applied = False  # nonzero external torques are in the input buffer
         self._flags = [ctypes.c_bool() for _ in range(3)]
         self._last_time = ctypes.c_double()
-        self._step_args_fmi3 = tuple(ctypes.byref(f) for f in self._flags) + (ctypes.byref(self._last_time),)
+        # the per-step calls' arguments, fixed: FMI 3 adds the value counts and doStep's out-arguments
+        set_args = [self._instance, self._in_vr, len(in_refs), self._in_values]
+        get_args = [self._instance, self._out_vr, len(out_refs), self._out_values]
+        self._step_tail: tuple = ()
+        if self.fmi_version == 3:
+            set_args.append(self._n_in)
+            get_args.append(self._n_out)
+            self._step_tail = tuple(ctypes.byref(f) for f in self._flags) + (ctypes.byref(self._last_time),)
+        self._set_args, self._get_args = tuple(set_args), tuple(get_args)
         self._fresh = True  # instantiated and never initialized: reset() need not fmiReset first
 
     # --- logging -----------------------------------------------------------------------------
     def _fmi3_logger(self, environment, status, category, message):
-        self._messages.append(message.decode("utf-8", "replace"))
+        self._logged(status, category, message)
 
     def _fmi2_logger(self, environment, instance_name, status, category, message):
-        self._messages.append(message.decode("utf-8", "replace"))
+        self._logged(status, category, message)
+
+    def _logged(self, status: int, category: bytes, message: bytes) -> None:
+        text = message.decode("utf-8", "replace")
+        category_name = category.decode("utf-8", "replace") if category else ""
+        if status >= FMI_WARNING:
+            self._messages.append(text)
+        if status == FMI_WARNING:
+            self._warnings += 1
+            self._log.append(PlantMessage(self._log_t, "warning", category_name, text))
+        elif status == FMI_OK and category_name == EVENT_CATEGORY:
+            self._log.append(PlantMessage(self._log_t, "info", category_name, text))
+
+    def take_messages(self) -> list[PlantMessage]:
+        """The FMU's events and warnings since the last call (or reset), oldest first. Safe to call
+        from another thread than the one stepping."""
+        log, taken = self._log, []
+        while log:
+            taken.append(log.popleft())
+        return taken
+
+    def _check(self, status: int, what: str, warnings_before: int) -> None:
+        """A warning lets the call's result stand (its message is kept); anything worse raises."""
+        if status > FMI_WARNING:
+            raise self._failure(what)
+        if status == FMI_WARNING and self._warnings == warnings_before:
+            self._log.append(PlantMessage(self._log_t, "warning", "", f"{what}: warning, no message from the FMU"))
 
     def _failure(self, what: str) -> PlantError:
         detail = self._messages[-1] if self._messages else "no message from the FMU"
         self._messages.clear()
         return PlantError(f"{what}: {detail}")
 
+    @property
+    def units(self) -> dict[str, str]:
+        """Unit of each signal (tau, q, ...) and extra output by name, from the model description."""
+        return self.signals.units
+
+    def _state(self, t: float) -> PlantState:
+        y = self._out.copy()
+        q, qdot, qddot, tau_d = self._slices
+        return PlantState(t, y[q], y[qdot], y[qddot], y[tau_d], {name: float(y[k]) for name, k in self._extra_slots})
+
     # --- parameters --------------------------------------------------------------------------
     @property
     def parameter_names(self) -> tuple[str, ...]:
         return tuple(n for n, v in self._variables.items() if v.causality == "parameter")
-
-    def parameter_start(self, name: str) -> float | bool:
-        v = self._require_parameter(name)
-        return v.start if v.type == "Boolean" else float(v.start)
 
     def _require_parameter(self, name: str):
         v = self._variables.get(name)
@@ -151,6 +231,8 @@ class PlantFmu:
         """Back to the start values, apply the parameters, initialize at start_time (s)."""
         fmu = self._fmu
         self._messages.clear()
+        self._log.clear()
+        self._log_t = start_time
         try:
             if not self._fresh:
                 fmu.reset()
@@ -172,34 +254,42 @@ class PlantFmu:
             fmu.exitInitializationMode()
         except FMICallException as error:
             raise self._failure(f"initialization failed ({error})") from None
-        self._in_values[:] = [0.0] * len(INPUTS)
-        if self._c_get(self._instance, self._out_vr, len(OUTPUTS), *self._get_tail()) > 1:
-            raise self._failure("reading the initial outputs failed")
-        return _state(start_time, self._out.copy())
+        self._in[:] = 0.0
+        self._ext_applied = False
+        warnings = self._warnings
+        status = self._c_get(*self._get_args)
+        if status:
+            self._check(status, "reading the initial outputs", warnings)
+        return self._state(start_time)
 
-    def _get_tail(self):
-        return (self._out_values, len(OUTPUTS)) if self.fmi_version == 3 else (self._out_values,)
-
-    def step(self, t: float, dt: float, tau, tau_ext=(0.0, 0.0)) -> PlantState:
-        """Apply tau (N m, held over the step) and tau_ext from t to t + dt (s); the state at t + dt."""
-        values = self._in_values
-        values[0], values[1] = tau[0], tau[1]
-        values[2], values[3] = tau_ext[0], tau_ext[1]
-        if not (math.isfinite(values[0]) and math.isfinite(values[1])
-                and math.isfinite(values[2]) and math.isfinite(values[3])):
-            raise PlantError(f"non-finite torque at t = {t} s: tau = {list(tau)}, tau_ext = {list(tau_ext)}")
-        instance, n_in, n_out = self._instance, len(INPUTS), len(OUTPUTS)
-        if self.fmi_version == 3:
-            status = self._c_set(instance, self._in_vr, n_in, values, n_in)
-            status = status or self._c_do_step(instance, t, dt, False, *self._step_args_fmi3)
-            status = status or self._c_get(instance, self._out_vr, n_out, self._out_values, n_out)
-        else:
-            status = self._c_set(instance, self._in_vr, n_in, values)
-            status = status or self._c_do_step(instance, t, dt, False)
-            status = status or self._c_get(instance, self._out_vr, n_out, self._out_values)
-        if status > 1:
-            raise self._failure(f"step from t = {t} s failed")
-        return _state(t + dt, self._out.copy())
+    def step(self, t: float, dt: float, tau, tau_ext=None) -> PlantState:
+        """Apply tau (N m per joint, held over the step) and tau_ext (N m, none: zero) from t to
+        t + dt (s); the state at t + dt."""
+        n, values = self.n_joints, self._in_values
+        torques = tau.tolist() if tau.__class__ is np.ndarray else list(tau)
+        if len(torques) != n:
+            raise PlantError(f"tau at t = {t} s: expected {n} torques (one per joint), got {torques}")
+        if tau_ext is not None or self._ext_applied:  # external torques stay zero unless given
+            external = [0.0] * n if tau_ext is None else list(tau_ext)
+            if len(external) != n:
+                raise PlantError(f"tau_ext at t = {t} s: expected {n} torques (one per joint), got {external}")
+            torques += external
+            self._ext_applied = tau_ext is not None
+        if not math.isfinite(sum(torques)):  # a sum is non-finite if any term is (or it overflows)
+            raise PlantError(f"non-finite torque at t = {t} s: tau = {list(tau)}, tau_ext = {tau_ext!r}")
+        values[0:len(torques)] = torques
+        self._log_t, warnings = t + dt, self._warnings
+        # each call's status on its own: after a warning the next call still runs
+        status = self._c_set(*self._set_args)
+        if status:
+            self._check(status, f"setting the torques at t = {t} s", warnings)
+        status = self._c_do_step(self._instance, t, dt, False, *self._step_tail)
+        if status:
+            self._check(status, f"step from t = {t} s failed", warnings)
+        status = self._c_get(*self._get_args)
+        if status:
+            self._check(status, f"reading the outputs at t = {t + dt} s", warnings)
+        return self._state(t + dt)
 
     def close(self) -> None:
         if self._fmu is not None:

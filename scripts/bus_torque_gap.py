@@ -31,7 +31,7 @@ def applied_torque(codec, commanded: np.ndarray) -> np.ndarray:
 
 def main(argv: list[str]) -> int:
     scenario = load_scenario(argv[0] if argv else ROOT / "scenarios" / "paper.toml")
-    config = resolve_drive_config(None)
+    config = resolve_drive_config(None, scenario.n_joints)
     codec = for_config(config).codec(config, scenario.torque_limit_nm)
     print(f"{scenario.name}: drive torque limits {codec.torque_limit_nm.tolist()} N m; per joint (1, 2)")
     for name in PAPER_CONTROLLERS:

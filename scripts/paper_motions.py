@@ -24,7 +24,7 @@ from scipy.integrate import solve_ivp
 from controller.mobayen import MobayenOptions
 from controller.sofntsm import SofntsmOptions
 from controller.two_link import TwoLinkArm
-from core.scenario import PLANT_JOINTS, Scenario
+from core.scenario import Scenario
 
 GRID_S = 1e-4  # s: 100 samples per period of eq. (24)'s 100 Hz term
 
@@ -48,8 +48,8 @@ class Motion:
 def initial_error(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """(e(0), e'(0)) of the scenario's initial state against its reference."""
     p = scenario.plant_parameters
-    q0 = np.array([p[f"q{j}_start"] for j in range(1, PLANT_JOINTS + 1)])
-    qdot0 = np.array([p[f"qdot{j}_start"] for j in range(1, PLANT_JOINTS + 1)])
+    q0 = np.array([p[f"q{j}_start"] for j in range(1, scenario.n_joints + 1)])
+    qdot0 = np.array([p[f"qdot{j}_start"] for j in range(1, scenario.n_joints + 1)])
     ref = scenario.reference(0.0)
     return q0 - ref.q, qdot0 - ref.qd
 
@@ -65,8 +65,8 @@ def sofntsm_sliding_motion(scenario: Scenario, options: SofntsmOptions = Sofntsm
     r = options.q / options.p
     e0, edot0 = initial_error(scenario)
     t = _grid(scenario.duration_s)
-    e, edot, eddot = (np.empty((t.size, PLANT_JOINTS)) for _ in range(3))
-    for j in range(PLANT_JOINTS):
+    e, edot, eddot = (np.empty((t.size, scenario.n_joints)) for _ in range(3))
+    for j in range(scenario.n_joints):
         alpha, k1, k2 = options.alpha[j], options.k1[j], options.k2[j]
         s0 = edot0[j] + alpha * e0[j]
         y0 = abs(s0) ** (1.0 - r)
@@ -89,7 +89,7 @@ def sofntsm_linear_surface_motion(scenario: Scenario, options: SofntsmOptions = 
     """s = 0 from t = 0: e = e(0) e^(-alpha t)."""
     e0, _ = initial_error(scenario)
     t = _grid(scenario.duration_s)
-    alpha = np.array(options.alpha[:PLANT_JOINTS])
+    alpha = np.array(options.alpha[:scenario.n_joints])
     e = e0 * np.exp(-np.outer(t, alpha))
     return Motion(t, e, -alpha * e, alpha**2 * e)
 
@@ -111,15 +111,15 @@ def mobayen_surface_motion(scenario: Scenario, options: MobayenOptions = Mobayen
 def exact_tracking_motion(scenario: Scenario) -> Motion:
     """e = 0 throughout (what no controller can do from the stated initial state)."""
     t = _grid(scenario.duration_s)
-    zero = np.zeros((t.size, PLANT_JOINTS))
+    zero = np.zeros((t.size, scenario.n_joints))
     return Motion(t, zero, zero, zero)
 
 
 def _disturbance(scenario: Scenario, t: np.ndarray) -> np.ndarray:
     """tau_d (N m) of the scenario's [[plant.disturbance]] at the times t, shape (N, n)."""
     p = scenario.plant_parameters
-    out = np.zeros((t.size, PLANT_JOINTS))
-    for j in range(1, PLANT_JOINTS + 1):
+    out = np.zeros((t.size, scenario.n_joints))
+    for j in range(1, scenario.n_joints + 1):
         out[:, j - 1] = p.get(f"d{j}_offset", 0.0)
         k = 1
         while f"d{j}_amp{k}" in p:

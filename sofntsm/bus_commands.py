@@ -16,13 +16,10 @@ from sofntsm.cli_common import (EXIT_INTERRUPTED, EXIT_OK, EXIT_SAFE_STOP, check
                                 report_run, shared_bus_spec, tracing)
 
 
-def _drive_config(args: argparse.Namespace):
-    from bridge.drive_config import load_drive_config
-    from core.scenario import PLANT_JOINTS
+def _drive_config(args: argparse.Namespace, n_joints: int):
+    from bridge.inprocess import resolve_drive_config
 
-    config = load_drive_config(args.drives)
-    config.check_joint_count(PLANT_JOINTS)
-    return config
+    return resolve_drive_config(args.drives, n_joints)
 
 
 @contextlib.contextmanager
@@ -55,7 +52,8 @@ def drive_command(args: argparse.Namespace, stop: threading.Event | None = None)
     from sofntsm.run import configure_plant
 
     spec = shared_bus_spec(args.bus)
-    scenario, config = load_run_scenario(args), _drive_config(args)
+    scenario = load_run_scenario(args)
+    config = _drive_config(args, scenario.n_joints)
     bus = open_bus(spec, config.bitrate)
     stop = stop or threading.Event()
     received: list[int] = []
@@ -95,7 +93,8 @@ def control_command(args: argparse.Namespace) -> int:
     from sofntsm.trace_writer import trace_extra_writer, trace_writer
 
     spec = shared_bus_spec(args.bus)
-    scenario, config = load_run_scenario(args), _drive_config(args)
+    scenario = load_run_scenario(args)
+    config = _drive_config(args, scenario.n_joints)
     controller = args.controller or scenario.controller
     out_dir = args.out or Path("runs") / scenario.name / f"{controller}-bus"
     check_outputs(args, out_dir)

@@ -30,12 +30,13 @@ class Cia402Protocol:
 
         return Cia402Codec(config.joints, torque_limit_nm)
 
-    def master(self, bus, config, period_s, *, actuation, mode, torque_limit_nm=(), diagnostics=None,
+    def master(self, bus, config, period_s, *, actuation, mode, torque_limit_nm=(), diagnostics=None, events=None,
                startup_timeout_s=10.0, bus_name=""):
         from bridge.cia402.master import Cia402Master
 
         return Cia402Master(bus, config, period_s, actuation, mode, torque_limit_nm=torque_limit_nm,
-                            diagnostics=diagnostics, startup_timeout_s=startup_timeout_s, bus_name=bus_name)
+                            diagnostics=diagnostics, events=events, startup_timeout_s=startup_timeout_s,
+                            bus_name=bus_name)
 
     def virtual_drives(self, bus, plant, config, measurement, mode):
         from bridge.cia402.drive import VirtualDrives

@@ -50,10 +50,12 @@ class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
     """HardwareInterface over a CAN bus. One instance per bus; start() may be called again after stop().
 
     diagnostics: where the plant side's true state comes from when it is in this process (the
-    virtual drives), for traces; None: no diagnostics, as with real drives."""
+    virtual drives), for traces; None: no diagnostics, as with real drives. events: likewise, the
+    plant side's events (core.events.Event) since the last call; None: none, as with real drives."""
 
     def __init__(self, bus: can.BusABC, config: DriveConfig, period_s: float, actuation: str = "immediate",
                  mode: Mode = "lockstep", torque_limit_nm=(), diagnostics: Callable[[], dict] | None = None,
+                 events: Callable[[], list] | None = None,
                  startup_timeout_s: float = 10.0, bus_name: str = ""):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -73,6 +75,7 @@ class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
         self.cycle_load: CycleLoad = cycle_load(cycle_frame_lengths(config, self.nodes[0].object_dictionary), period_s, config.bitrate)
         check_bus_load(self.cycle_load, config.max_bus_load_percent, f"{config.path}")
         self._diagnostics = diagnostics
+        self._events = events
         self.startup_timeout_s = startup_timeout_s
         self._heartbeat_state = [None] * self.n_joints  # NMT state in the last heartbeat
         self._reported_operational = [False] * self.n_joints  # since the NMT start of this run
@@ -256,6 +259,9 @@ class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
 
     def diagnostics(self) -> dict[str, np.ndarray | float]:
         return self._diagnostics() if self._diagnostics is not None else {}
+
+    def events(self) -> list:
+        return self._events() if self._events is not None else []
 
     def __enter__(self) -> "Cia402Master":
         return self

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from controller.two_link import TwoLinkArm
-from sofntsm.run import run_direct
+from sofntsm.run import run_direct, run_on_bus
 from core.scenario import load_scenario
 
 SCENARIOS = Path(__file__).parents[2] / "scenarios"
@@ -39,9 +39,20 @@ def test_sofntsm_converges_and_holds_through_the_load_change(sofntsm_run):
     assert t[-1] == pytest.approx(5.0 - 1e-3)
     assert np.abs(e[t >= 1.5]).max() < 1e-3
     # the load change really happened inside the window checked above
-    m2 = sofntsm_run.result.trace["m2"]
+    m2 = sofntsm_run.result.trace["m2_actual"]
     assert m2[t < 2.0].max() == 1.5 and m2[t >= 2.0].min() == 2.0
     assert any("load change" in text for _, text, _ in sofntsm_run.result.events)
+
+
+def test_the_load_change_is_one_event_from_the_fmu_at_2_s_direct_and_over_the_bus(sofntsm_run, paper):
+    bus_run = run_on_bus(paper, "sofntsm")
+    for run in (sofntsm_run, bus_run):
+        loads = [event for event in run.result.events if event.text.startswith("load change")]
+        assert len(loads) == 1, run.result.events
+        assert loads[0].t_s == pytest.approx(2.0) and loads[0].severity == "info"
+        assert loads[0].text == "load change, m2 = 2 kg"  # the FMU's own message, its time prefix dropped
+    trace = sofntsm_run.result.trace
+    assert "m2" not in trace and "m2_actual" in trace  # under the FMU's variable name
 
 
 def test_sofntsm_torque_is_continuous_while_boukattaya_chatters(sofntsm_run, boukattaya_run):
@@ -94,3 +105,22 @@ def test_noise_case_stays_bounded():
     # and the controller did see noisy positions
     measured_minus_true = run.result.trace["q"] - run.result.trace["q_true"]
     assert 0.02 < measured_minus_true.std() < 0.045
+
+
+def test_the_urdf_of_table_1_tracks_as_the_analytic_model(tmp_path, sofntsm_run):
+    """[model] type = "urdf": controller/models/two_link_paper.urdf is eq. 22 with Table 1's nominal
+    values (J1, J2 as reflected rotor inertias), the same model as type = "two_link" up to rounding,
+    so the run on the two-link FMU follows the analytic model's run to rounding too."""
+    text = (SCENARIOS / "paper.toml").read_text()
+    path = tmp_path / "paper_urdf.toml"
+    path.write_text(text[: text.index("[model]")] + '[model]\ntype = "urdf"\nurdf = "two_link_paper.urdf"\n\n'
+                    + text[text.index("# eq. (23)"):])
+    scenario = load_scenario(path)
+    assert type(scenario.model).__name__ == "UrdfModel" and scenario.n_joints == 2
+    run = run_direct(scenario, "sofntsm")
+    expected, actual = sofntsm_run.result.trace, run.result.trace
+    assert run.result.safe_stop is None and actual.length == expected.length
+    np.testing.assert_allclose(actual["q_true"], expected["q_true"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(actual["tau"], expected["tau"], rtol=0, atol=1e-8)
+    for metric, per_joint in sofntsm_run.metrics.to_dict().items():
+        assert run.metrics.to_dict()[metric] == pytest.approx(per_joint, rel=1e-6), metric

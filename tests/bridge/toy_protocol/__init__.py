@@ -20,7 +20,7 @@ from cantools.database.conversion import BaseConversion
 from bridge.drive_config import DriveConfig
 from bridge.timing import CycleTimes
 from bridge.wire import WireCounters
-from core.hardware import JointSample, SafeStop, check_torque
+from core.hardware import JointSample, SafeStop, check_torque, plant_diagnostics, plant_events
 
 START_ID = 0x010
 REQUEST = struct.Struct("<f")  # torque, N m
@@ -64,14 +64,14 @@ class ToyCodec:
 
 
 class ToyMaster:
-    def __init__(self, bus, config: ToyConfig, period_s: float, actuation: str, diagnostics, bus_name: str):
+    def __init__(self, bus, config: ToyConfig, period_s: float, actuation: str, diagnostics, events, bus_name: str):
         if actuation != "immediate":
             raise ValueError("the toy protocol applies torques at once: actuation must be 'immediate'")
         self.bus, self.config, self.period_s, self.bus_name = bus, config, period_s, bus_name
         self.n_joints = len(config.joints)
         self.times = CycleTimes(period_s)
         self.wire = WireCounters()
-        self._diagnostics = diagnostics
+        self._diagnostics, self._events = diagnostics, events
         self._reply_index = {j.reply_id: i for i, j in enumerate(config.joints)}
         self._t0, self._k = 0.0, 0
 
@@ -103,6 +103,9 @@ class ToyMaster:
 
     def diagnostics(self) -> dict:
         return self._diagnostics() if self._diagnostics is not None else {}
+
+    def events(self) -> list:
+        return self._events() if self._events is not None else []
 
     def stop(self) -> None:
         pass  # the toy drives hold no torque between requests
@@ -166,8 +169,10 @@ class ToyDrives:
 
     def diagnostics(self) -> dict:
         s = self._state
-        return {} if s is None else {"q_true": s.q, "qdot_true": s.qdot, "qddot_true": s.qddot,
-                                     "tau_d": s.tau_d, "m2": s.m2}
+        return {} if s is None else plant_diagnostics(s)
+
+    def events(self) -> list:
+        return plant_events(self.plant.take_messages())
 
     def close(self) -> None:
         pass
@@ -187,11 +192,11 @@ class ToyProtocol:
             raise ValueError("the toy protocol has no torque limit")
         return ToyCodec(len(config.joints))
 
-    def master(self, bus, config, period_s, *, actuation, mode, torque_limit_nm=(), diagnostics=None,
+    def master(self, bus, config, period_s, *, actuation, mode, torque_limit_nm=(), diagnostics=None, events=None,
                startup_timeout_s=10.0, bus_name=""):
         if mode != "lockstep" or len(torque_limit_nm):
             raise ValueError("the toy protocol runs lockstep without a torque limit")
-        return ToyMaster(bus, config, period_s, actuation, diagnostics, bus_name)
+        return ToyMaster(bus, config, period_s, actuation, diagnostics, events, bus_name)
 
     def virtual_drives(self, bus, plant, config, measurement, mode):
         return ToyDrives(bus, plant, config, measurement)
