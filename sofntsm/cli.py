@@ -186,6 +186,7 @@ def _transport(parser: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     from sofntsm import bus_commands
+    from sofntsm.study import cli as study_cli
     from controller.registry import CONTROLLERS
 
     parser = argparse.ArgumentParser(prog="sofntsm", description=__doc__)
@@ -211,6 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare.set_defaults(handler=_compare)
 
     bus_commands.register(commands)
+    study_cli.register(commands)
 
     report = commands.add_parser("report", help="PNG figures and a Table 4 Markdown table of a run folder")
     report.add_argument("run_dir", type=Path, help="a folder written by `sofntsm run` or `sofntsm compare`")

@@ -1,0 +1,54 @@
+"""`sofntsm sweep STUDY.toml`: the study subcommand, registered on the main parser by register()."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from sofntsm.study.engines import ENGINES
+
+EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2  # as sofntsm.cli
+
+
+def register(commands) -> None:
+    sweep = commands.add_parser("sweep", help="run a study: sweeps, Monte Carlo, gain grids (a study file)")
+    sweep.add_argument("study", type=Path, help="study file (TOML)")
+    sweep.add_argument("--engine", choices=ENGINES, default="local",
+                       help="local: a process pool (default); dask or ray: a cluster (extras study-dask, study-ray)")
+    sweep.add_argument("--address", help="dask: the scheduler's address; ray: the cluster's (default: start a "
+                                         "local cluster on loopback)")
+    sweep.add_argument("--workers", type=_positive, default=os.cpu_count() or 1,
+                       help="worker processes of the local pool or cluster (default: the CPU count)")
+    sweep.add_argument("--out", type=Path, help="output folder (default: runs/studies/STUDY_NAME)")
+    sweep.add_argument("--resume", action="store_true", help="go on with the runs an interrupted study left")
+    sweep.set_defaults(handler=_sweep)
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from core.spec import InputFileError
+    from sofntsm.study.engines import EngineUnavailable
+    from sofntsm.study.sweep import sweep
+
+    try:
+        outcome = sweep(args.study, args.engine, args.workers, args.address, args.out, args.resume)
+    except InputFileError as error:
+        print(f"sofntsm sweep: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except EngineUnavailable as error:
+        print(f"sofntsm sweep: {error}", file=sys.stderr)
+        return EXIT_FAILURE
+    kept = f", {outcome.runs - outcome.ran} kept from before" if outcome.runs > outcome.ran else ""
+    print(f"{args.study}: {outcome.runs} runs ({outcome.ran} on {args.engine}{kept}), {outcome.failures} failed")
+    if outcome.summary_path is not None:
+        print(outcome.summary_path.read_text())
+    print(f"written: {outcome.out_dir}")
+    return EXIT_OK

@@ -1,0 +1,70 @@
+"""One run of a study, as a worker executes it: the point's scenario file loaded, run on the direct
+loop with the worker's plant FMU (one per worker process or thread, kept across its runs), the kept
+metrics per joint returned with the safe-stop reason or the error text. It never raises: a point
+that fails is a result like any other."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass
+
+_local = threading.local()  # the worker's plant FMU
+
+
+@dataclass(frozen=True)
+class Job:
+    key: str  # ResolvedPoint.key(controller)
+    scenario_file: str
+    controller: str
+    metrics: tuple[str, ...]
+
+
+def _plant():
+    """The worker's plant, every parameter back at its start value: a run sees nothing of the runs
+    before it (a scenario without a disturbance after one with, on a cluster shared by studies)."""
+    from plant_fmu.plant import PlantFmu
+
+    if getattr(_local, "plant", None) is None:
+        _local.plant = PlantFmu()
+    plant = _local.plant
+    starts = {name: plant.parameter_start(name) for name in plant.parameter_names}
+    # parameter_start gives a Boolean's start as the modelDescription's text ("false")
+    plant.set_parameters({name: start == "true" if isinstance(start, str) else start for name, start in starts.items()})
+    return plant
+
+
+def _drop_plant() -> None:
+    """After a plant error the instance may be unusable: the next run gets a fresh one."""
+    plant = getattr(_local, "plant", None)
+    _local.plant = None
+    if plant is not None:
+        try:
+            plant.close()
+        except Exception:  # noqa: BLE001 - it is being thrown away
+            pass
+
+
+def run_job(job: Job) -> dict:
+    """{"metrics": {"iae_joint1": ...}, "safe_stop": reason | None, "error": text | None, "wall_time_s"}."""
+    from core.scenario import load_scenario
+    from plant_fmu.plant import PlantError
+    from sofntsm.run import run_direct
+
+    started = time.perf_counter()
+    result = {"metrics": {}, "safe_stop": None, "error": None}
+    try:
+        scenario = load_scenario(job.scenario_file)
+        run = run_direct(scenario, job.controller, plant=_plant())
+        result["safe_stop"] = run.result.safe_stop
+        values = run.metrics.to_dict() if run.metrics else {}
+        for name in job.metrics:
+            for joint, value in values.get(name, {}).items():
+                result["metrics"][f"{name}_{joint}"] = value if math.isfinite(value) else math.nan
+    except Exception as error:  # noqa: BLE001 - a failing point is recorded, never ends the study
+        if isinstance(error, PlantError):
+            _drop_plant()
+        result["error"] = f"{type(error).__name__}: {error}"
+    result["wall_time_s"] = time.perf_counter() - started
+    return result
