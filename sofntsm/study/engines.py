@@ -9,6 +9,8 @@ and the project) at the same paths."""
 
 from __future__ import annotations
 
+import logging
+import multiprocessing
 import os
 import sys
 from collections.abc import Iterator
@@ -39,8 +41,10 @@ def run_jobs(jobs: list[Job], engine: str = "local", workers: int = 1, address: 
 
 
 def _local(jobs: list[Job], workers: int) -> Iterator[tuple[int, dict]]:
-    """concurrent.futures' process pool: forked workers, so they import what the study process has."""
-    executor = ProcessPoolExecutor(max_workers=workers)
+    """concurrent.futures' process pool. Its workers come from a fork server: a fork of this process
+    would copy the threads' locks of whatever runs beside the study (a progress bar, a Dask client),
+    while the server's are clean; they get this process's sys.path and import the project once."""
+    executor = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("forkserver"))
     try:
         pending = {executor.submit(run_job, job): i for i, job in enumerate(jobs)}
         while pending:
@@ -58,7 +62,7 @@ def _dask(jobs: list[Job], workers: int, address: str | None) -> Iterator[tuple[
     try:
         if address is None:
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None, silence_logs="error")
+                                   dashboard_address=None, silence_logs=logging.ERROR)
         client = Client(address or cluster)
     except OSError as error:
         if cluster is not None:

@@ -1,0 +1,54 @@
+"""The same study gives the same table, value for value, on every engine and worker count."""
+
+import importlib.util
+
+import pytest
+
+from sofntsm.study.sweep import sweep
+from tests.study.studies import SMALL, table_without_wall_time, write_study
+
+
+@pytest.fixture(scope="module")
+def small_study(tmp_path_factory):
+    return write_study(tmp_path_factory.mktemp("study"), SMALL)
+
+
+@pytest.fixture(scope="module")
+def local_one_worker(small_study, tmp_path_factory):
+    out = tmp_path_factory.mktemp("local1") / "out"
+    outcome = sweep(small_study, "local", 1, out_dir=out, progress=False)
+    assert outcome.runs == 16 and outcome.ran == 16 and outcome.failures == 0
+    return table_without_wall_time(out)
+
+
+def test_the_table_has_a_row_per_point_and_controller_in_point_order(local_one_worker):
+    table = local_one_worker
+    assert table.column("point").to_pylist() == [p for p in range(8) for _ in range(2)]
+    assert table.column("controller").to_pylist() == ["sofntsm", "mobayen"] * 8
+    assert table.column("seed").to_pylist() == [1, 1, 2, 2] * 4
+    assert table.column("plant.load_change.m2").to_pylist() == [1.5] * 8 + [2.5] * 8
+    model_m2 = table.column("model.m2").to_pylist()
+    assert all(1.0 <= value < 1.4 for value in model_m2) and len(set(model_m2)) == 2
+    # the noise seed matters: the same values with another seed give another IAE
+    iae = table.column("iae_joint1").to_pylist()
+    assert iae[0] != iae[2] and all(value > 0 for value in iae)
+
+
+@pytest.mark.parametrize("engine, workers", [("local", 2), ("dask", 2), ("ray", 2)])
+def test_every_engine_gives_the_same_table(engine, workers, small_study, local_one_worker, tmp_path):
+    module = {"local": "concurrent", "dask": "distributed", "ray": "ray"}[engine]
+    if importlib.util.find_spec(module) is None:  # scripts/install.sh installs both extras: CI has them
+        pytest.fail(f"{engine} is not installed: pip install -e '.[study-{engine}]'")
+    sweep(small_study, engine, workers, out_dir=tmp_path / "out", progress=False)
+    assert table_without_wall_time(tmp_path / "out").equals(local_one_worker)
+
+
+def test_a_missing_extra_is_one_line_naming_it(monkeypatch):
+    import sys
+
+    from sofntsm.study.engines import EngineUnavailable, run_jobs
+    from sofntsm.study.job import Job
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed raises ImportError
+    with pytest.raises(EngineUnavailable, match=r"pip install 'sofntsm-hil\[study-dask\]'"):
+        run_jobs([Job("k", "x.toml", "sofntsm", ("iae",))], "dask", 1)
