@@ -1,0 +1,57 @@
+"""A point that fails is recorded with its reason and never ends the study; bad study input is one
+line naming the file and the key, with exit code 2; each point's scenario file runs alone."""
+
+import json
+
+import pytest
+
+from tests.study.studies import sofntsm, table_without_wall_time, write_study
+
+DIVERGING = """
+[[axes]]
+key = "plant.q0[1]"
+values = [2.1, 1e6]
+"""  # q2(0) = 1e6 rad: the plant's state becomes non-finite in its first steps
+
+
+def test_a_failing_point_is_recorded_with_its_reason_and_the_others_run(tmp_path):
+    study = write_study(tmp_path, DIVERGING, scenario="paper.toml", controllers='["sofntsm"]')
+    result = sofntsm("sweep", str(study), "--out", str(tmp_path / "out"), "--workers", "2")
+    assert result.returncode == 0, result.stderr
+    assert "2 runs (2 on local), 1 failed" in result.stdout
+    rows = table_without_wall_time(tmp_path / "out").to_pylist()
+    assert [row["plant.q0[1]"] for row in rows] == [2.1, 1e6]
+    assert rows[0]["error"] is None and rows[0]["safe_stop"] is None and rows[0]["iae_joint1"] > 0
+    assert "non-finite" in rows[1]["error"] and rows[1]["iae_joint1"] != rows[1]["iae_joint1"]  # NaN
+    summary = (tmp_path / "out" / "summary.md").read_text()
+    assert "| sofntsm | 2 | 1 | 50.0% |" in summary and "non-finite" in summary
+
+
+def test_a_point_scenario_file_reruns_alone_with_the_same_metrics(tmp_path):
+    study = write_study(tmp_path, DIVERGING, scenario="paper_noise.toml", controllers='["mobayen"]')
+    assert sofntsm("sweep", str(study), "--out", str(tmp_path / "out")).returncode == 0
+    row = table_without_wall_time(tmp_path / "out").to_pylist()[0]
+    alone = sofntsm("run", str(tmp_path / "out" / row["scenario_file"]), "--controller", "mobayen", "--bus", "direct",
+                    "--rerun", "none", "--out", str(tmp_path / "alone"))
+    assert alone.returncode == 0, alone.stderr
+    metrics = json.loads((tmp_path / "alone" / "metrics.json").read_text())["metrics"]
+    assert metrics["iae"]["joint1"] == row["iae_joint1"] and metrics["isv"]["joint2"] == row["isv_joint2"]
+
+
+@pytest.mark.parametrize("axis, names", [
+    ('key = "plant.mass2"\nvalues = [1.0]', ("points/", "plant.mass2: unknown key")),
+    ('key = "plant.m2"\nvalues = [1.5, -1.0]', ("points/", "plant.m2: must be > 0, got -1.0")),
+    ('key = "controllers.sofntsm.alpha"\nvalues = [3.0]', ("points/", "controllers.sofntsm.alpha: expected an array")),
+    ('key = "plant.q0[2]"\nvalues = [1.0]', ("study.toml: axes[0].key:", "plant.q0 has 2 elements")),
+    ('key = "plant..m2"\nvalues = [1.0]', ("study.toml: axes[0].key:", "not a dotted scenario key")),
+    ('key = "model.m2"\nuniform = { low = 2.0, high = 1.0 }', ("study.toml: axes[0].uniform.high:", "must be > low")),
+])
+def test_a_bad_axis_is_one_line_naming_file_and_key_with_exit_2(tmp_path, axis, names):
+    study = write_study(tmp_path, f"[sampling]\nsamples = 2\n\n[[axes]]\n{axis}\n", scenario="paper.toml")
+    result = sofntsm("sweep", str(study), "--out", str(tmp_path / "out"))
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("sofntsm sweep: ")
+    for name in names:
+        assert name in lines[0]
+    assert not (tmp_path / "out" / "results").exists()  # nothing ran
