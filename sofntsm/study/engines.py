@@ -83,7 +83,7 @@ def _ray(jobs: list[Job], workers: int, address: str | None) -> Iterator[tuple[i
     import ray
 
     # the workers import the project from where this process does
-    runtime_env = {"env_vars": {"PYTHONPATH": os.pathsep.join(path for path in sys.path if path)}}
+    runtime_env = {"env_vars": {"PYTHONPATH": os.pathsep.join(os.path.abspath(path) for path in sys.path)}}
     try:
         if address is None:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level="ERROR",
