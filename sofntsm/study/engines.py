@@ -10,11 +10,14 @@ and the project) at the same paths."""
 from __future__ import annotations
 
 import logging
+import math
 import multiprocessing
 import os
 import sys
-from collections.abc import Iterator
+from collections import deque
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 
 from sofntsm.study.job import Job, run_job
 
@@ -40,47 +43,102 @@ def run_jobs(jobs: list[Job], engine: str = "local", workers: int = 1, address: 
     return _dask(jobs, workers, address) if engine == "dask" else _ray(jobs, workers, address)
 
 
-def _local(jobs: list[Job], workers: int) -> Iterator[tuple[int, dict]]:
-    """concurrent.futures' process pool. Its workers come from a fork server: a fork of this process
-    would copy the threads' locks of whatever runs beside the study (a progress bar, a Dask client),
-    while the server's are clean; they get this process's sys.path and import the project once."""
-    executor = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("forkserver"))
-    try:
-        pending = {executor.submit(run_job, job): i for i, job in enumerate(jobs)}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                yield pending.pop(future), future.result()
-    finally:
-        executor.shutdown(wait=True, cancel_futures=True)
+def _local(jobs: list[Job], workers: int, function: Callable[[Job], dict] = run_job) -> Iterator[tuple[int, dict]]:
+    """concurrent.futures' process pool, at most `workers` runs in flight. Its workers come from a
+    fork server: a fork of this process would copy the locks of whatever threads run beside the study
+    (a progress bar, a Dask client), the server's are clean; they get this process's sys.path.
+
+    A worker process that dies (a crash in the FMU's C code, the OOM killer) breaks the whole pool:
+    the runs then in flight are suspects, run again one at a time in a new pool; the one that breaks
+    it alone is recorded as failed, the others get their results, and the study goes on."""
+    queue = deque(range(len(jobs)))
+    suspects: set[int] = set()
+    while queue:
+        executor = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("forkserver"))
+        try:
+            in_flight: dict = {}
+            broken = False
+            while (queue or in_flight) and not broken:
+                while queue and len(in_flight) < (1 if suspects else workers):
+                    i = queue.popleft()
+                    in_flight[executor.submit(function, jobs[i])] = i
+                done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+                for future in done:
+                    try:
+                        result = future.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        break
+                    i = in_flight.pop(future)
+                    suspects.discard(i)
+                    yield i, result
+            if broken:
+                lost = sorted(in_flight.values())
+                if len(lost) == 1 and lost[0] in suspects:
+                    suspects.discard(lost[0])
+                    yield lost[0], worker_died(jobs[lost[0]])
+                else:
+                    suspects.update(lost)
+                    queue.extendleft(reversed(lost))
+        finally:
+            executor.shutdown(wait=True, cancel_futures=True)
 
 
-def _dask(jobs: list[Job], workers: int, address: str | None) -> Iterator[tuple[int, dict]]:
+def worker_died(job: Job) -> dict:
+    return {"metrics": {}, "safe_stop": None, "wall_time_s": math.nan,
+            "error": f"the worker process died running {job.scenario_file} with {job.controller}"}
+
+
+def _dask(jobs: list[Job], workers: int, address: str | None, function: Callable[[Job], dict] = run_job
+          ) -> Iterator[tuple[int, dict]]:
+    """A worker that dies has its task retried on another (Dask's allowed-failures): a task that
+    shared the worker with the one that kills it counts those deaths too, so a run Dask gives up on
+    gets one more submission of its own before it is recorded as failed. The local cluster's
+    scheduler gives a worker no more tasks than it has threads (worker-saturation 1), so none share."""
+    import dask
+    import distributed
     from distributed import Client, LocalCluster, as_completed
 
     cluster = None
     try:
         if address is None:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+            with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       dashboard_address=None, silence_logs=logging.ERROR)
         client = Client(address or cluster)
     except OSError as error:
         if cluster is not None:
             cluster.close()
         raise EngineUnavailable(f"dask: cannot reach the scheduler {address or 'of the local cluster'}: {error}") from None
     try:
-        futures = [client.submit(run_job, job, pure=False) for job in jobs]
+        futures = [client.submit(function, job, pure=False) for job in jobs]
         index = {future.key: i for i, future in enumerate(futures)}
-        for future in as_completed(futures):
-            yield index[future.key], future.result()
+        resubmitted: set[int] = set()
+        completed = as_completed(futures)
+        for future in completed:
+            i = index[future.key]
+            try:
+                result = future.result()
+            except distributed.KilledWorker:
+                if i not in resubmitted:
+                    resubmitted.add(i)
+                    again = client.submit(function, jobs[i], pure=False)
+                    index[again.key] = i
+                    completed.add(again)
+                    continue
+                result = worker_died(jobs[i])
+            yield i, result
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
 
 
-def _ray(jobs: list[Job], workers: int, address: str | None) -> Iterator[tuple[int, dict]]:
+def _ray(jobs: list[Job], workers: int, address: str | None, function: Callable[[Job], dict] = run_job
+         ) -> Iterator[tuple[int, dict]]:
+    """A worker that dies fails its run (no retry: a run that crashes its worker would again)."""
     import ray
+    from ray.exceptions import WorkerCrashedError
 
     # the workers import the project from where this process does
     runtime_env = {"env_vars": {"PYTHONPATH": os.pathsep.join(os.path.abspath(path) for path in sys.path)}}
@@ -93,13 +151,17 @@ def _ray(jobs: list[Job], workers: int, address: str | None) -> Iterator[tuple[i
     except (ConnectionError, RuntimeError) as error:
         raise EngineUnavailable(f"ray: cannot start or reach the cluster {address or '(local)'}: {error}") from None
     try:
-        remote = ray.remote(num_cpus=1, max_retries=0)(run_job)
+        remote = ray.remote(num_cpus=1, max_retries=0)(function)
         refs = [remote.remote(job) for job in jobs]
         index = {ref: i for i, ref in enumerate(refs)}
         pending = list(refs)
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             for ref in done:
-                yield index[ref], ray.get(ref)
+                try:
+                    result = ray.get(ref)
+                except WorkerCrashedError:
+                    result = worker_died(jobs[index[ref]])
+                yield index[ref], result
     finally:
         ray.shutdown()

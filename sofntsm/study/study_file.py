@@ -123,6 +123,7 @@ def _build(path: Path, data: dict) -> Study:
     if root.has("fixed"):
         root.table("fixed")  # a table, checked
         for key, value in data["fixed"].items():
+            _not_a_table(f"fixed.{key}", value)
             fixed.append((key, _key_path(f"fixed.{key}", key), value))
 
     axes = tuple(_axis(entry, raw) for entry, raw in zip(root.tables("axes"), data["axes"])) if root.has("axes") else ()
@@ -183,6 +184,12 @@ def _strings(table: dict, key: str, default, choices) -> list[str]:
     return strings
 
 
+def _not_a_table(where: str, value: Any) -> None:
+    """A point's file would merge a table over the base's where the study means to replace it."""
+    if isinstance(value, dict):
+        raise SpecError(where, "a table: set its keys one by one (e.g. \"plant.load_change.m2\")")
+
+
 def _key_path(where: str, key: str) -> tuple[str | int, ...]:
     try:
         return parse_key(key)
@@ -203,6 +210,8 @@ def _axis(entry: SpecReader, raw: dict) -> Axis:
         values = raw["values"]  # any TOML values: the scenario checks each
         if not isinstance(values, list) or not values:
             raise SpecError(f"{entry.key}.values", "expected a non-empty array of values")
+        for i, value in enumerate(values):
+            _not_a_table(f"{entry.key}.values[{i}]", value)
         return Axis(key, path, kind, values=tuple(values), per_joint=per_joint)
     table = entry.table(kind)
     if kind == "linspace":

@@ -45,6 +45,7 @@ def test_a_point_scenario_file_reruns_alone_with_the_same_metrics(tmp_path):
     ('key = "plant.q0[2]"\nvalues = [1.0]', ("study.toml: axes[0].key:", "plant.q0 has 2 elements")),
     ('key = "plant..m2"\nvalues = [1.0]', ("study.toml: axes[0].key:", "not a dotted scenario key")),
     ('key = "model.m2"\nuniform = { low = 2.0, high = 1.0 }', ("study.toml: axes[0].uniform.high:", "must be > low")),
+    ('key = "plant.load_change"\nvalues = [{ m2 = 2.0 }]', ("study.toml: axes[0].values[0]:", "a table")),
 ])
 def test_a_bad_axis_is_one_line_naming_file_and_key_with_exit_2(tmp_path, axis, names):
     study = write_study(tmp_path, f"[sampling]\nsamples = 2\n\n[[axes]]\n{axis}\n", scenario="paper.toml")
@@ -55,3 +56,20 @@ def test_a_bad_axis_is_one_line_naming_file_and_key_with_exit_2(tmp_path, axis, 
     for name in names:
         assert name in lines[0]
     assert not (tmp_path / "out" / "results").exists()  # nothing ran
+
+
+@pytest.mark.parametrize("engine, workers", [("local", 1), ("local", 2), ("dask", 2), ("ray", 2)])
+def test_a_run_that_kills_its_worker_process_is_recorded_and_the_others_complete(engine, workers):
+    from sofntsm.study import engines
+    from sofntsm.study.job import Job
+    from tests.study.crashing import run_or_die
+
+    jobs = [Job(f"k{i}", f"p{i}.toml", "die" if i == 3 else "sofntsm", ("iae",)) for i in range(7)]
+    if engine == "local":
+        results = dict(engines._local(jobs, workers, function=run_or_die))
+    else:
+        run = engines._dask if engine == "dask" else engines._ray
+        results = dict(run(jobs, workers, None, function=run_or_die))
+    assert sorted(results) == list(range(7))
+    assert results[3]["error"] == "the worker process died running p3.toml with die"
+    assert all(results[i]["echo"] == f"k{i}" and results[i]["error"] is None for i in range(7) if i != 3)
