@@ -6,8 +6,8 @@ Ray (a local Ray) against the local pool at the same worker count.
 
 Each engine runs the same N points (a grid over the payload m2); its wall time counts from the
 submission of the first run to the last result, the cluster's start and end included, and the time
-to its first result is given apart (mostly start-up). Medians are not taken: one pass per engine,
-interleaved with nothing; run it on a quiet machine."""
+to its first result is given apart (mostly start-up), and the rate after it. One pass per engine:
+run it on a quiet machine."""
 
 from __future__ import annotations
 
@@ -49,24 +49,28 @@ def timed(jobs: list[Job], engine: str, workers: int) -> tuple[float, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--points", type=int, default=24)
+    parser.add_argument("--points", type=int, default=24, help=">= 2")
     parser.add_argument("--workers", type=int, default=2, help="of the 2-worker pool and the clusters")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
         jobs = jobs_of(Path(folder), args.points)
         print(f"{args.points} points of the 5 s paper scenario, load average {os.getloadavg()[0]:.1f}")
-        wall = {}
+        wall, steady = {}, {}
         for engine, workers in (("local", 1), ("local", args.workers), ("dask", args.workers), ("ray", args.workers)):
             module = {"dask": "distributed", "ray": "ray"}.get(engine)
             if module and importlib.util.find_spec(module) is None:
                 print(f"{engine:6s} not installed (extra study-{engine})")
                 continue
-            wall[engine, workers], first = timed(jobs, engine, workers)
-            line = (f"{engine:6s} {workers} worker(s): {wall[engine, workers]:6.2f} s, "
-                    f"{args.points / wall[engine, workers]:5.2f} points/s, first result after {first:.2f} s")
+            total, first = timed(jobs, engine, workers)
+            wall[engine, workers] = total
+            steady[engine, workers] = (total - first) / (args.points - 1)  # s per point after the first result
+            line = (f"{engine:6s} {workers} worker(s): {total:6.2f} s, {args.points / total:5.2f} points/s, "
+                    f"first result after {first:.2f} s, then {1 / steady[engine, workers]:5.2f} points/s")
             if engine != "local" and ("local", workers) in wall:
-                extra = (wall[engine, workers] - wall["local", workers]) / args.points
-                line += f"; {extra * 1e3:+.0f} ms per point against the local pool"
+                extra = (total - wall["local", workers]) / args.points
+                extra_steady = steady[engine, workers] - steady["local", workers]
+                line += (f"; against the local pool {extra * 1e3:+.0f} ms per point, "
+                         f"{extra_steady * 1e3:+.0f} ms once started")
             print(line)
 
 
