@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from core.scenario import load_scenario
+from core.scenario import ScenarioError, load_scenario
 from sofntsm.study import journal
 from sofntsm.study.engines import run_jobs
 from sofntsm.study.job import Job
@@ -33,7 +33,12 @@ class StudyOutcome:
 def sweep(study_path: Path, engine: str = "local", workers: int = 1, address: str | None = None,
           out_dir: Path | None = None, resume: bool = False, progress: bool = True) -> StudyOutcome:
     study = load_study(study_path)
-    base = load_scenario(study.scenario_path)
+    try:
+        base = load_scenario(study.scenario_path)
+    except ScenarioError as error:
+        if error.key or error.path != study.scenario_path:
+            raise  # a bad base scenario: its own file and key
+        raise StudyError(study.path, "study.scenario", f"{study.scenario_path}: {error.problem}") from None
     controllers = study.controllers or (base.controller,)
     out_dir = Path(out_dir or Path("runs") / "studies" / study.name)
     if journal.has_results(out_dir) and not resume:

@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from tests.study.studies import sofntsm, table_without_wall_time, write_study
+from tests.study.studies import SCENARIOS, sofntsm, table_without_wall_time, write_study
 
 DIVERGING = """
 [[axes]]
@@ -73,3 +73,11 @@ def test_a_run_that_kills_its_worker_process_is_recorded_and_the_others_complete
     assert sorted(results) == list(range(7))
     assert results[3]["error"] == "the worker process died running p3.toml with die"
     assert all(results[i]["echo"] == f"k{i}" and results[i]["error"] is None for i in range(7) if i != 3)
+
+
+def test_a_missing_base_scenario_names_the_study_key(tmp_path):
+    study = write_study(tmp_path, "", scenario="no_such_scenario.toml")
+    result = sofntsm("sweep", str(study), "--out", str(tmp_path / "out"))
+    assert result.returncode == 2
+    assert result.stderr.strip() == (f"sofntsm sweep: {study}: study.scenario: "
+                                     f"{SCENARIOS / 'no_such_scenario.toml'}: no such file")
