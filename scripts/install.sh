@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set up sofntsm-hil on a fresh Debian/Ubuntu machine: the system packages it builds with (a C
 # compiler and CMake for the plant FMU, venv for Python), then the project with all its extras (test,
-# URDF models, Rerun traces, reports, Dask and Ray study engines) in ./.venv, then the plant FMU. Safe to run again.
+# URDF models, Rerun traces, reports, Dask and Ray study engines, Optuna tuning) in ./.venv, then the plant FMU. Safe to run again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -23,7 +23,7 @@ python3 -c 'import sys; sys.exit(sys.version_info < (3, 11))' || {
 }
 [ -x .venv/bin/python ] || python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q -e '.[test,urdf,rerun,report,study-dask,study-ray]'
+.venv/bin/python -m pip install -q -e '.[test,urdf,rerun,report,study-dask,study-ray,study-tune]'
 .venv/bin/sofntsm fmu build --fmi 3 >/dev/null
 .venv/bin/sofntsm fmu build --fmi 2 >/dev/null
 echo "sofntsm-hil installed in .venv"

@@ -25,6 +25,14 @@ def register(commands) -> None:
     sweep.add_argument("--resume", action="store_true", help="go on with the runs an interrupted study left")
     sweep.set_defaults(handler=_sweep)
 
+    tune = commands.add_parser("tune", help="multi-objective tuning of one controller over a study's ranges (Optuna)")
+    tune.add_argument("study", type=Path, help="study file (TOML): uniform or log_uniform axes, one controller")
+    tune.add_argument("--trials", type=_positive, default=32, help="trials (default 32)")
+    tune.add_argument("--workers", type=_positive, default=os.cpu_count() or 1,
+                      help="trials run at once on the local pool (default: the CPU count)")
+    tune.add_argument("--out", type=Path, help="output folder (default: runs/tune/STUDY_NAME)")
+    tune.set_defaults(handler=_tune)
+
 
 def _positive(text: str) -> int:
     value = int(text)
@@ -50,5 +58,23 @@ def _sweep(args: argparse.Namespace) -> int:
     print(f"{args.study}: {outcome.runs} runs ({outcome.ran} on {args.engine}{kept}), {outcome.failures} failed")
     if outcome.summary_path is not None:
         print(outcome.summary_path.read_text())
+    print(f"written: {outcome.out_dir}")
+    return EXIT_OK
+
+
+def _tune(args: argparse.Namespace) -> int:
+    from core.spec import InputFileError
+    from sofntsm.study.engines import EngineUnavailable
+    from sofntsm.study.tune import tune
+
+    try:
+        outcome = tune(args.study, args.trials, args.workers, args.out)
+    except InputFileError as error:
+        print(f"sofntsm tune: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except EngineUnavailable as error:
+        print(f"sofntsm tune: {error}", file=sys.stderr)
+        return EXIT_FAILURE
+    print((outcome.out_dir / "pareto.md").read_text())
     print(f"written: {outcome.out_dir}")
     return EXIT_OK

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from sofntsm.study.study_file import Axis, Study
+from sofntsm.study.study_file import Axis, Study, StudyError
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,8 @@ def study_points(study: Study) -> list[Point]:
     grid = [axis for axis in study.axes if axis.is_grid]
     random_axes = [axis for axis in study.axes if not axis.is_grid]
     if random_axes:
+        if study.samples == 0:
+            raise StudyError(study.path, "sampling.samples", "missing: the random axes need a number of samples")
         u = unit_draws(study, len(random_axes))
         columns = [quantile(axis, u[:, i]) for i, axis in enumerate(random_axes)]
         draws = [tuple(float(column[row]) for column in columns) for row in range(study.samples)]

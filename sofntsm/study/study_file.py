@@ -79,7 +79,7 @@ class Study:
     fixed: tuple[tuple[str, tuple[str | int, ...], Any], ...]  # (key, path, value)
     axes: tuple[Axis, ...]
     sampling_method: str = "random"
-    samples: int = 0  # draws of the random axes (0 when there are none)
+    samples: int = 0  # draws of the random axes (0: not given)
     sampling_seed: int = 0
     seed_key: tuple[str, tuple[str | int, ...]] | None = None  # (key, path) the repetition seed goes to
     seeds: tuple[int, ...] = field(default=(None,))  # (None,): no repetitions
@@ -136,13 +136,9 @@ def _build(path: Path, data: dict) -> Study:
     sampling = root.table("sampling") if root.has("sampling") else SpecReader({}, "sampling")
     sampling.allow_keys("method", "samples", "seed")
     method = sampling.string("method", "random", choices=SAMPLING_METHODS)
-    samples = 0
-    if any(not axis.is_grid for axis in axes):
-        if not sampling.has("samples"):
-            raise SpecError("sampling.samples", "missing: the random axes need a number of samples")
-        samples = sampling.integer("samples")
-        if samples < 1:
-            raise SpecError("sampling.samples", f"must be >= 1, got {samples}")
+    samples = sampling.integer("samples", 0)  # a sweep with random axes needs it (sampling.study_points)
+    if sampling.has("samples") and samples < 1:
+        raise SpecError("sampling.samples", f"must be >= 1, got {samples}")
 
     seed_key, seeds = None, (None,)
     if root.has("repetitions"):

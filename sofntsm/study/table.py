@@ -58,8 +58,8 @@ def build_table(study: Study, points: list[ResolvedPoint], controllers: tuple[st
     return pa.table({name: pa.array(values, type=types.get(name)) for name, values in columns.items()})
 
 
-def write_table(table: pa.Table, out_dir: Path) -> Path:
-    target = Path(out_dir) / TABLE
+def write_table(table: pa.Table, out_dir: Path, name: str = TABLE) -> Path:
+    target = Path(out_dir) / name
     handle, staging = tempfile.mkstemp(prefix=".results-", suffix=".parquet", dir=out_dir)
     os.close(handle)
     try:
