@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Set up sofntsm-hil on a fresh Debian/Ubuntu machine: the system packages it builds with (a C
 # compiler and CMake for the plant FMU, venv for Python), then the project with all its extras (test,
-# URDF models, Rerun traces, reports, Dask and Ray study engines, Optuna tuning) in ./.venv, then the plant FMU. Safe to run again.
+# URDF models, Rerun traces, reports, the Dask and Ray study engines, Optuna tuning) in ./.venv, then
+# the plant FMU. Safe to run again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
