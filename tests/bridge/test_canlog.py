@@ -8,8 +8,8 @@ import can
 import cantools
 import numpy as np
 
-from bridge.codec import Cia402Codec
-from bridge.dbc import SHIPPED_DBC, database_for
+from bridge.cia402.codec import Cia402Codec
+from bridge.cia402.dbc import SHIPPED_DBC, database_for
 from bridge.inprocess import InProcessBus
 from tests.bridge.conftest import run
 
@@ -19,6 +19,20 @@ CANDUMP_LINE = re.compile(r"^\(\d+\.\d{6}\) \S+ [0-9A-F]{3}#(R|[0-9A-F]*)( [RT])
 
 def test_the_shipped_dbc_is_the_one_of_the_shipped_configuration(config):
     assert SHIPPED_DBC.read_bytes() == database_for(config).as_dbc_string().encode()
+
+
+def test_the_dbc_follows_the_pdo_layout(config, monkeypatch):
+    """Another mapping (velocity before position in TPDO1) moves the signals: the DBC is read from
+    the PDO maps, not written beside them."""
+    from bridge.cia402 import profile
+
+    monkeypatch.setattr(profile, "TPDO_LAYOUT", {1: (profile.VELOCITY_ACTUAL, profile.POSITION_ACTUAL),
+                                                 2: (profile.STATUSWORD, profile.TORQUE_ACTUAL)})
+    tpdo1 = database_for(config).get_message_by_name("TPDO1_elbow")
+    assert tpdo1.frame_id == 0x182 and tpdo1.length == 8
+    assert {s.name: s.start for s in tpdo1.signals} == {"elbow_velocity_actual": 0, "elbow_position_actual": 32}
+    shipped = cantools.database.load_file(SHIPPED_DBC).get_message_by_name("TPDO1_elbow")
+    assert {s.name: s.start for s in shipped.signals} == {"elbow_position_actual": 0, "elbow_velocity_actual": 32}
 
 
 def test_log_decodes_with_the_dbc_to_the_values_sent(paper, config, tmp_path):

@@ -1,5 +1,5 @@
 """The CAN bridge between two OS processes over SocketCAN vcan0: `drive` (the plant side) and
-`control` (the controller side), as `python -m sofntsm.bus_commands` (the `sofntsm drive/control` commands).
+`control` (the controller side), as `python -m sofntsm.cli drive|control` (the `sofntsm drive/control` commands).
 
 - lockstep: the paper scenario (shortened: Python under QEMU TCG is slow) gives the direct loop's
   trace, and the CAN log captured during the run decodes with the project's DBC to the values sent;
@@ -41,7 +41,7 @@ class Process:
     """A child process; killed (own child, by PID) if it outlives its test."""
 
     def __init__(self, *argv: str):
-        self.proc = subprocess.Popen([sys.executable, "-m", "sofntsm.bus_commands", *argv], cwd=ROOT,
+        self.proc = subprocess.Popen([sys.executable, "-m", "sofntsm.cli", *argv], cwd=ROOT,
                                      stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True)
         self.lines: queue.Queue[str | None] = queue.Queue()
@@ -111,7 +111,7 @@ def lockstep_run(tmp_path_factory):
 
 
 def direct_trace(duration_s: float):
-    from bridge.codec import Cia402Codec
+    from bridge.cia402.codec import Cia402Codec
     from bridge.drive_config import load_drive_config
     from plant_fmu.plant import PlantFmu
     from core.hardware import DirectHardware
@@ -144,7 +144,7 @@ def test_the_can_log_of_the_run_decodes_with_the_dbc(lockstep_run):
     tmp_path, (code, out, err), _ = lockstep_run
     assert code == 0, out + err
     trace = read_trace(tmp_path / "run" / "trace.csv")
-    db = cantools.database.load_file(ROOT / "bridge" / "dbc" / "virtual_two_link_cst.dbc")
+    db = cantools.database.load_file(ROOT / "bridge" / "cia402" / "data" / "virtual_two_link_cst.dbc")
     ids = {m.frame_id for m in db.messages}
     decoded: dict[str, list[dict]] = {}
     for msg in can.LogReader(str(tmp_path / "can.log")):

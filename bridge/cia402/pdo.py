@@ -3,14 +3,9 @@
 canopen configures the PDOs (SDO writes of 0x14xx/0x16xx/0x18xx/0x1Axx via PdoMap.save(), read
 back with PdoMap.read()) and owns the layout: which objects, at which bit offsets, of which OD data
 type. Only the per-cycle packing is done here, with one struct.Struct per PDO, because canopen's
-own per-frame path does not fit the budget. benchmarks/bench_canopen_pdo.py, one 2-joint cycle
-(SYNC + 4 TPDO + 2 RPDO over `virtual`), medians of 9 x 1000 cycles on this 2-core machine
-(2026-12-14, three runs): canopen's PdoVariable.raw + transmit() with its Notifier threads 204-609
-us; these layouts, each side reading its bus in its own thread, 98-270 us; both sides in one
-thread 63-79 us. At 1 kHz canopen's path alone would take up to 60 % of the period before the
-controller and the FMU (50-110 us) run; lockstep at 5x real time has 200 us per period for all of
-it. (Most of the spread is thread hand-over: on this VM a wake-up costs 20-100 us, more when the
-other core idles; hence bridge.inprocess runs lockstep drives in the master's thread.)"""
+own per-frame path does not fit the budget (canopen's PdoVariable.raw + transmit() took 2-3x the
+time of these layouts per cycle: benchmarks/HISTORY.md, benchmarks/bench_canopen_pdo.py). The
+same module maps the PDOs (map_pdos) and sizes a cycle's frames (cycle_frame_lengths)."""
 
 from __future__ import annotations
 
@@ -57,3 +52,45 @@ class PdoLayout:
             return self.objects.index((index, subindex))
         except ValueError:
             raise PdoLayoutError(f"{self.name} does not map 0x{index:04X}:{subindex:02X}") from None
+
+
+def map_pdos(node, actuation: str) -> list:
+    """The node's PDO maps as this project configures them (profile.TPDO_LAYOUT, RPDO_LAYOUT; COB-IDs
+    by CiA 301; TPDOs on every SYNC, RPDOs by actuation timing), set in canopen's PdoMaps, not sent:
+    the master save()s them to the drive over SDO, the DBC reads its frames from them."""
+    from bridge.cia402 import cob_ids, profile
+
+    maps = []
+    for pdos, layout, base, transmission in (
+            (node.tpdo, profile.TPDO_LAYOUT, cob_ids.TPDO_BASE, profile.TPDO_TRANSMISSION_EVERY_SYNC),
+            (node.rpdo, profile.RPDO_LAYOUT, cob_ids.RPDO_BASE, profile.RPDO_TRANSMISSION[actuation])):
+        for number, objects in layout.items():
+            pdo_map = pdos[number]
+            pdo_map.clear()
+            for index in objects:
+                pdo_map.add_variable(index)
+            pdo_map.cob_id = base[number] + node.id
+            pdo_map.trans_type = transmission
+            pdo_map.enabled = True
+            maps.append(pdo_map)
+    return maps
+
+
+def mapped_length(od, objects) -> int:
+    """Data bytes of a PDO mapping these objects (indices into the object dictionary od)."""
+    return sum(len(od[index]) for index in objects) // 8
+
+
+def cycle_frame_lengths(config, od=None) -> list[int]:
+    """Data lengths of one CST cycle: SYNC (0 bytes), then per joint its TPDOs and RPDOs as the
+    master maps them (profile.TPDO_LAYOUT, RPDO_LAYOUT), sized from the object dictionary (the
+    configured EDS's by default)."""
+    import canopen
+
+    from bridge.cia402 import profile
+
+    if od is None:
+        od = canopen.import_od(str(config.eds_path), config.joints[0].node_id)
+    per_joint = [mapped_length(od, objects) for layout in (profile.TPDO_LAYOUT, profile.RPDO_LAYOUT)
+                 for objects in layout.values()]
+    return [0] + per_joint * len(config.joints)

@@ -1,0 +1,270 @@
+"""Controller side: the bus master, a HardwareInterface over CiA 402 drives in cyclic synchronous torque.
+
+start() brings the drives up with canopen (SDO configuration: mode 10, cycle period 0x1006, max
+torque, PDO maps, heartbeat producer; NMT start; the enable sequence, with fault reset first if a
+drive is in fault). read() serves one SYNC period: in lockstep it sends the SYNC itself and waits
+for every joint's TPDOs; in real time the SYNC comes from a periodic send task (the kernel's BCM
+on socketcan) and read() serves the newest complete period. write(tau) sends the RPDOs (controlword
+"enable operation" + target torque per mille).
+
+Faults end the run in the safe state: a SafeStop with a clear message when a joint's TPDOs are
+missing past their timeout, a heartbeat is lost or reports a state other than OPERATIONAL, a drive
+reports a fault or leaves operation enabled, or the torque is not finite (it never reaches the
+wire). run_loop then calls stop(): zero torque and "disable operation" to every drive.
+
+Unexpected frames are counted (bridge.wire) and ignored.
+
+In parts, one job each: start-up and enable (startup), the cyclic exchange in lockstep and in real
+time (cyclic), the watchdogs (watchdogs), the report (bridge.statistics); this module holds the
+life cycle (start, read, write, stop), the hot path's tables and the safe state."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+import can
+import canopen
+import numpy as np
+from canopen.network import MessageListener
+from canopen.sdo import SdoAbortedError, SdoCommunicationError
+
+from bridge.busload import CycleLoad, check_bus_load, cycle_load
+from bridge.cia402 import cob_ids
+from bridge.cia402 import profile as cia402
+from bridge.cia402.codec import Cia402Codec
+from bridge.cia402.config import Cia402Config as DriveConfig
+from bridge.cia402.cyclic import CyclicExchange
+from bridge.cia402.pdo import PdoLayout, cycle_frame_lengths
+from bridge.cia402.startup import Cia402Startup
+from bridge.cia402.watchdogs import Watchdogs
+from bridge.protocols import DriveSetupError
+from bridge.statistics import BusTraffic, bus_report
+from bridge.timing import MODES, CycleTimes, Mode, freeze_collector, period_us, release_collector
+from bridge.wire import WireCounters
+from core.hardware import JointSample, SafeStop, check_torque
+
+
+class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
+    """HardwareInterface over a CAN bus. One instance per bus; start() may be called again after stop().
+
+    diagnostics: where the plant side's true state comes from when it is in this process (the
+    virtual drives), for traces; None: no diagnostics, as with real drives."""
+
+    def __init__(self, bus: can.BusABC, config: DriveConfig, period_s: float, actuation: str = "immediate",
+                 mode: Mode = "lockstep", torque_limit_nm=(), diagnostics: Callable[[], dict] | None = None,
+                 startup_timeout_s: float = 10.0, bus_name: str = ""):
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+        if actuation not in cia402.RPDO_TRANSMISSION:
+            raise ValueError(f"actuation must be one of {', '.join(cia402.RPDO_TRANSMISSION)}, got {actuation!r}")
+        self.bus, self.config, self.period_s, self.actuation, self.mode = bus, config, period_s, actuation, mode
+        self.bus_name = bus_name or getattr(bus, "channel_info", "bus")
+        self.cycle_us = period_us(period_s)
+        self.n_joints = len(config.joints)
+        self.codec = Cia402Codec(config.joints, torque_limit_nm)
+        self.network = canopen.Network(bus)  # no connect(): a Notifier runs only during start()
+        self.nodes: list[canopen.RemoteNode] = []
+        for joint in config.joints:
+            node = self.network.add_node(joint.node_id, canopen.import_od(str(config.eds_path), joint.node_id))
+            node.sdo.RESPONSE_TIMEOUT = config.timing.sdo_timeout_ms / 1e3
+            self.nodes.append(node)
+        self.cycle_load: CycleLoad = cycle_load(cycle_frame_lengths(config, self.nodes[0].object_dictionary), period_s, config.bitrate)
+        check_bus_load(self.cycle_load, config.max_bus_load_percent, f"{config.path}")
+        self._diagnostics = diagnostics
+        self.startup_timeout_s = startup_timeout_s
+        self._heartbeat_state = [None] * self.n_joints  # NMT state in the last heartbeat
+        self._reported_operational = [False] * self.n_joints  # since the NMT start of this run
+        for j, node in enumerate(self.nodes):
+            node.nmt.add_heartbeat_callback(lambda state, j=j: self._on_heartbeat(j, state))
+        self._sync_msg = can.Message(arbitration_id=cob_ids.SYNC_ID, is_extended_id=False)
+        self._sync_msg.data = b""  # bytes, not the bytearray Message makes: cheaper to copy on `virtual`
+        self._rpdo_msgs = [can.Message(arbitration_id=node.id + cob_ids.RPDO_BASE[1], data=bytes(4),
+                                       is_extended_id=False) for node in self.nodes]
+        self._started = False
+        self._stopped = True
+        self._sync_task = None
+        self._reset_run_state(0.0)
+
+    def _reset_run_state(self, t0: float) -> None:
+        self._t0, self._k = t0, 0
+        self.wire = WireCounters()
+        self.times = CycleTimes(self.period_s)
+        self.traffic = BusTraffic()
+        # periods whose TPDOs had a drive's "internal limit active" (statusword bit 11): the torque
+        # commanded the period before was clamped to the drive's max torque
+        self.clamped_commands = 0
+        self._cyclic_start = time.monotonic()
+        self._tpdo_seen: dict[int, float] = {}  # real time: cob_id -> when it last came (monotonic)
+        self._statusword = [0] * self.n_joints
+        self._counts = [0] * self.n_joints
+        self._units = [0] * self.n_joints
+        self._last_values: dict[int, tuple] = {}  # cob_id -> unpacked TPDO of the period served
+        # real time: the newest SYNC seen, the period served last, the newest complete period
+        self._sync_index = self._served = -1
+        self._sync_time = 0.0
+        self._pending_rt: set[int] = set()
+        self._rt_values: dict[int, tuple] = {}
+        self._complete_for: int | None = None
+        self._complete_values: dict[int, tuple] = {}
+        self._complete_times = (0.0, 0.0)
+
+    # --- start-up -------------------------------------------------------------------------------
+    def start(self, t0: float) -> None:
+        self.stop()
+        self._reset_run_state(t0)
+        notifier = can.Notifier(self.bus, [MessageListener(self.network)], timeout=0.02)
+        try:
+            deadline = time.monotonic() + self.startup_timeout_s
+            for j, node in enumerate(self.nodes):
+                self._wait_for_drive(j, node, deadline)
+            for node in self.nodes:
+                node.nmt.state = "PRE-OPERATIONAL"
+            for j, node in enumerate(self.nodes):
+                self._configure(j, node, t0)
+            self._reported_operational = [False] * self.n_joints
+            for node in self.nodes:
+                node.nmt.state = "OPERATIONAL"
+            for j, node in enumerate(self.nodes):
+                self._enable(j, node)
+        except (SdoCommunicationError, SdoAbortedError, DriveSetupError, can.CanError) as error:
+            self._send_safe_rpdos()
+            if isinstance(error, DriveSetupError):
+                raise
+            raise DriveSetupError(f"bringing up the drives on {self.bus_name} failed: {error}") from None
+        finally:
+            notifier.stop(2.0)
+        self._build_tables()
+        self._stopped = False
+        self._started = True
+        self._cyclic_start = time.monotonic()
+        self._hb_reference = time.time()
+        self._hb_checked = 0.0
+        if self.mode == "realtime":
+            # the first TPDOs get half a second (the SYNC task and the drives start up)
+            first = time.monotonic() + max(0.0, 0.5 - self.config.timing.tpdo_missing_periods * self.period_s)
+            self._tpdo_seen = dict.fromkeys(self._expected, first)
+            freeze_collector()
+            self.network.sync.start(self.period_s)  # canopen -> bus.send_periodic (BCM on socketcan)
+            self._sync_task = self.network.sync
+
+    def _build_tables(self) -> None:
+        """The hot path's layouts, from the PDO maps canopen configured."""
+        self._tpdo_table = {}  # cob_id -> (joint, layout, which)
+        self._pick = []  # per joint: (cob of position/velocity, index), ... for the 4 values
+        for j, node in enumerate(self.nodes):
+            where = {}
+            for number in cia402.TPDO_LAYOUT:
+                layout = PdoLayout(node.tpdo[number])
+                self._tpdo_table[layout.cob_id] = (j, layout)
+                for index, _ in layout.objects:
+                    where[index] = (layout.cob_id, layout.position(index))
+            self._pick.append(tuple(where[i] for i in (cia402.POSITION_ACTUAL, cia402.VELOCITY_ACTUAL,
+                                                       cia402.STATUSWORD, cia402.TORQUE_ACTUAL)))
+        self._rpdo_layouts = []
+        for j, node in enumerate(self.nodes):
+            layout = PdoLayout(node.rpdo[1])
+            self._rpdo_layouts.append((layout, layout.position(cia402.CONTROLWORD), layout.position(cia402.TARGET_TORQUE)))
+            self._rpdo_msgs[j].arbitration_id = layout.cob_id
+        self._heartbeat_ids = {cob_ids.HEARTBEAT_BASE + node.id for node in self.nodes}
+        self._emcy_ids = {cob_ids.EMCY_BASE + node.id for node in self.nodes}
+        self._own_ids = frozenset({cob_ids.NMT_ID, cob_ids.SYNC_ID} | {layout.cob_id for layout, _, _ in self._rpdo_layouts}
+                                  | {cob_ids.SDO_RX_BASE + node.id for node in self.nodes})
+        self._node_ids = {node.id for node in self.nodes}
+        self._expected = frozenset(self._tpdo_table)
+
+    # --- the cycle ------------------------------------------------------------------------------
+    def _t(self) -> float:
+        return self._t0 + self._k * self.period_s  # never accumulated: t_k = t0 + k dt
+
+    def read(self) -> JointSample:
+        if self._stopped:
+            raise SafeStop("the bus master is stopped (start() first)")
+        if self.mode == "lockstep":
+            sync_time = time.time()
+            self._send(self._sync_msg)
+            self.times.sync.append(sync_time)
+            self._collect_lockstep()
+        else:
+            self._collect_realtime()
+        t = self._t()
+        self._check_drives(t)
+        q, qdot = self.codec.state_from_wire(self._counts, self._units)
+        return JointSample(t, q, qdot)
+
+    def write(self, tau: np.ndarray) -> None:
+        values = tau.tolist() if isinstance(tau, np.ndarray) else [float(x) for x in tau]
+        if not all(map(math.isfinite, values)):
+            check_torque(np.asarray(values), self._t())  # raises: a non-finite torque never reaches the wire
+        wire = self.codec.torque_to_wire(values)
+        for j, (layout, cw_at, tau_at) in enumerate(self._rpdo_layouts):
+            values = [0] * len(layout.objects)
+            values[cw_at], values[tau_at] = cia402.CW_ENABLE_OPERATION, wire[j]
+            msg = self._rpdo_msgs[j]
+            msg.data = layout.pack(*values)  # bytes: the virtual bus deep-copies bytearrays slowly
+            msg.dlc = layout.length
+            self._send(msg)
+        self.times.rpdos_out.append(time.time())
+        if self.mode == "lockstep":
+            self._k += 1
+
+    def _send(self, msg: can.Message) -> None:
+        try:
+            self.bus.send(msg)
+        except can.CanError as error:
+            raise SafeStop(f"t = {self._t():.6f} s: cannot send on {self.bus_name}: {error}") from None
+        self.traffic.count(msg.dlc)
+
+    # --- safe state and the end ------------------------------------------------------------------
+    def _send_safe_rpdos(self) -> None:
+        """Zero torque and "disable operation" (-> switched on) to every drive; best effort."""
+        for j, node in enumerate(self.nodes):
+            layout = PdoLayout(node.rpdo[1]) if node.rpdo[1].cob_id else None
+            if layout is None:
+                data = bytes([cia402.CW_DISABLE_OPERATION, 0, 0, 0])  # the predefined RPDO1 layout
+                cob = cob_ids.RPDO_BASE[1] + node.id
+            else:
+                values = [0] * len(layout.objects)
+                values[layout.position(cia402.CONTROLWORD)] = cia402.CW_DISABLE_OPERATION
+                data, cob = layout.pack(*values), layout.cob_id
+            try:
+                self.bus.send(can.Message(arbitration_id=cob, data=data, is_extended_id=False))
+            except can.CanError:
+                pass  # the drives' own watchdogs take them to zero torque
+
+    def stop(self) -> None:
+        """The safe state: zero torque and disable operation to every drive, then no more SYNC."""
+        if self._stopped:
+            return
+        self._stopped = True
+        self._send_safe_rpdos()
+        if self._sync_task is not None:
+            self.network.sync.stop()
+            self._sync_task = None
+            release_collector()
+
+    def close(self) -> None:
+        """stop(), then NMT stop to the drives: the session is over."""
+        self.stop()
+        if self._started:
+            for node in self.nodes:
+                try:
+                    node.nmt.state = "STOPPED"
+                except can.CanError:
+                    pass
+
+    def diagnostics(self) -> dict[str, np.ndarray | float]:
+        return self._diagnostics() if self._diagnostics is not None else {}
+
+    def __enter__(self) -> "Cia402Master":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- report ---------------------------------------------------------------------------------
+    def report(self) -> dict:
+        """Bus load, ignored frames and timing of the run so far (bridge.statistics)."""
+        return bus_report(self.bus_name, self.mode, self.actuation, self._k, self.period_s, self.cycle_load,
+                          self.traffic, self.wire, self.times, time.monotonic() - self._cyclic_start)
