@@ -77,6 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
     from controller.registry import CONTROLLERS
     from sofntsm.bus_commands import control_command, drive_command
     from sofntsm.run_commands import compare_command, run_command
+    from sofntsm.study import cli as study_cli
 
     parser = argparse.ArgumentParser(prog="sofntsm", description=__doc__, epilog=EXIT_CODES_HELP)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -114,6 +115,8 @@ def build_parser() -> argparse.ArgumentParser:
     control.add_argument("--startup-timeout", type=float, default=10.0, metavar="S",
                          help="how long to wait for the drives to answer (default 10 s)")
     control.set_defaults(handler=control_command)
+
+    study_cli.register(commands)
 
     report = commands.add_parser("report", help="PNG figures and a Table 4 Markdown table of a run folder")
     report.add_argument("run_dir", type=Path, help="a folder written by `sofntsm run` or `sofntsm compare`")
