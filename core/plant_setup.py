@@ -13,8 +13,8 @@ _SINUSOID = re.compile(r"d([0-9]+)_(amp|omega|phase)([0-9]+)")
 
 
 def configure_plant(plant: PlantFmu, scenario: Scenario) -> None:
-    """Set the scenario's plant parameters and reset the plant once, so that every value is checked
-    before anything runs."""
+    """Set the scenario's plant parameters (none left from a scenario before: a plant reused across
+    runs is as fresh) and reset the plant once, so that every value is checked before anything runs."""
     if plant.n_joints != scenario.n_joints:
         raise ScenarioError(scenario.path, "model", f"has {scenario.n_joints} joints, the plant FMU "
                                                     f"{plant.fmu_path.name} has {plant.n_joints}")
@@ -23,7 +23,7 @@ def configure_plant(plant: PlantFmu, scenario: Scenario) -> None:
         if name not in known:
             raise ScenarioError(scenario.path, scenario.plant_keys.get(name, "plant"), _not_offered(name, known))
     try:
-        plant.set_parameters(scenario.plant_parameters)
+        plant.set_parameters(scenario.plant_parameters, replace=True)
         plant.reset()
     except PlantParameterError as error:
         raise ScenarioError(scenario.path, scenario.plant_keys.get(error.name, "plant"), str(error)) from None

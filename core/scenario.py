@@ -99,6 +99,15 @@ def _include_chain(path: Path) -> list[tuple[Path, dict]]:
     return chain
 
 
+def scenario_tables(path: str | Path) -> dict:
+    """A scenario file's tables with its includes merged (tables key by key, arrays and values
+    replaced), as load_scenario reads them."""
+    data: dict = {}
+    for _, tables in reversed(_include_chain(Path(path))):
+        data = _merge(data, tables)
+    return data
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """The scenario of a file. Each base it includes must stand on its own, its errors naming its own
     file, so the chain is built from the base up, every file read once."""

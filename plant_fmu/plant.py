@@ -213,8 +213,9 @@ class PlantFmu:
             raise PlantParameterError(name, f"is an {v.causality}, not a parameter")
         return v
 
-    def set_parameters(self, parameters: Mapping[str, float | bool]) -> None:
-        """Parameters for the next reset(); names are checked now, values by the FMU at reset."""
+    def set_parameters(self, parameters: Mapping[str, float | bool], replace: bool = False) -> None:
+        """Parameters for the next reset(), over those set before (replace: instead of them, every other
+        parameter back at its start value); names are checked now, values by the FMU at reset."""
         checked = {}
         for name, value in parameters.items():
             v = self._require_parameter(name)
@@ -224,6 +225,8 @@ class PlantFmu:
             elif isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise PlantParameterError(name, f"must be a number, got {value!r}")
             checked[name] = value
+        if replace:
+            self._parameters.clear()
         self._parameters.update(checked)
 
     # --- simulation --------------------------------------------------------------------------

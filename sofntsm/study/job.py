@@ -22,17 +22,13 @@ class Job:
 
 
 def _plant():
-    """The worker's plant, every parameter back at its start value: a run sees nothing of the runs
-    before it (a scenario without a disturbance after one with, on a cluster shared by studies)."""
+    """The worker's plant; configuring it for a scenario puts every parameter the scenario does not
+    set back at its start value (core.plant_setup), so a run sees nothing of the runs before it."""
     from plant_fmu.plant import PlantFmu
 
     if getattr(_local, "plant", None) is None:
         _local.plant = PlantFmu()
-    plant = _local.plant
-    starts = {name: plant.parameter_start(name) for name in plant.parameter_names}
-    # parameter_start gives a Boolean's start as the modelDescription's text ("false")
-    plant.set_parameters({name: start == "true" if isinstance(start, str) else start for name, start in starts.items()})
-    return plant
+    return _local.plant
 
 
 def _drop_plant() -> None:

@@ -21,8 +21,8 @@ from typing import Any
 
 import tomli_w
 
-from core.scenario import Scenario, load_scenario
-from core.spec import read_toml
+from core.plant_setup import configure_plant
+from core.scenario import Scenario, load_scenario, scenario_tables
 from sofntsm.study.sampling import Point
 from sofntsm.study.study_file import Study, StudyError
 
@@ -39,26 +39,6 @@ class ResolvedPoint:
     def key(self, controller: str) -> str:
         """The result key of this point run with one controller."""
         return hashlib.sha256(f"{self.digest}/{controller}".encode()).hexdigest()[:HASH_CHARS]
-
-
-def include_chain_tables(path: Path) -> dict:
-    """The tables of a scenario file with its includes merged as load_scenario merges them (tables
-    key by key, arrays and values replaced); the file has been loaded, so it reads."""
-    chain = [read_toml(path, StudyError)]
-    while isinstance(include := chain[-1].pop("include", None), str):
-        path = Path(os.path.realpath(path.parent / include))
-        chain.append(read_toml(path, StudyError))
-    merged: dict = {}
-    for tables in reversed(chain):
-        merged = _merge(merged, tables)
-    return merged
-
-
-def _merge(base: dict, override: dict) -> dict:
-    merged = dict(base)
-    for key, value in override.items():
-        merged[key] = _merge(merged[key], value) if isinstance(value, dict) and isinstance(merged.get(key), dict) else value
-    return merged
 
 
 def set_value(tables: dict, path: tuple[str | int, ...], value: Any, study_path: Path, where: str) -> None:
@@ -153,12 +133,19 @@ def write_point_file(folder: Path, base_path: Path, name: str, override: dict) -
 
 
 def resolve_points(study: Study, points: list[Point], base: Scenario, folder: Path) -> list[ResolvedPoint]:
-    """Every point's scenario file written into folder and loaded (checked) before anything runs."""
-    base_tables = include_chain_tables(base.path)
+    """Every point's scenario file written into folder and loaded before anything runs, checked as
+    `sofntsm run` checks a scenario file: read, then set on a plant FMU (which checks the [plant]
+    names and values)."""
+    from plant_fmu.plant import PlantFmu
+
+    base_tables = scenario_tables(base.path)
     resolved = []
-    for point in points:
-        tables, override = point_tables(study, point, base_tables, base.model.n_joints)
-        point_digest = digest(tables)
-        file = write_point_file(folder, base.path, point_digest, override)
-        resolved.append(ResolvedPoint(point, file, load_scenario(file), point_digest))
+    with PlantFmu() as plant:
+        for point in points:
+            tables, override = point_tables(study, point, base_tables, base.model.n_joints)
+            point_digest = digest(tables)
+            file = write_point_file(folder, base.path, point_digest, override)
+            scenario = load_scenario(file)
+            configure_plant(plant, scenario)
+            resolved.append(ResolvedPoint(point, file, scenario, point_digest))
     return resolved

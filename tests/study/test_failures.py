@@ -40,7 +40,7 @@ def test_a_point_scenario_file_reruns_alone_with_the_same_metrics(tmp_path):
 
 @pytest.mark.parametrize("axis, names", [
     ('key = "plant.mass2"\nvalues = [1.0]', ("points/", "plant.mass2: unknown key")),
-    ('key = "plant.m2"\nvalues = [1.5, -1.0]', ("points/", "plant.m2: must be > 0, got -1.0")),
+    ('key = "plant.m2"\nvalues = [1.5, -1.0]', ("points/", "plant.m2: FMU parameter 'm2': m2 must be > 0")),
     ('key = "controllers.sofntsm.alpha"\nvalues = [3.0]', ("points/", "controllers.sofntsm.alpha: expected an array")),
     ('key = "plant.q0[2]"\nvalues = [1.0]', ("study.toml: axes[0].key:", "plant.q0 has 2 elements")),
     ('key = "plant..m2"\nvalues = [1.0]', ("study.toml: axes[0].key:", "not a dotted scenario key")),
