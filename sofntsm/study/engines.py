@@ -129,6 +129,13 @@ def _dask(jobs: list[Job], workers: int, address: str | None, function: Callable
                 result = worker_died(jobs[i])
             yield i, result
     finally:
+        if cluster is not None:
+            # a nanny still restarting a killed worker fails the cluster's close (distributed asserts
+            # on joining the process it has not started yet): let the workers come back first
+            try:
+                client.wait_for_workers(workers, timeout=30)
+            except (TimeoutError, OSError):
+                pass
         client.close()
         if cluster is not None:
             cluster.close()
