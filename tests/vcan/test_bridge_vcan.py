@@ -105,8 +105,12 @@ def run_pair(channel: str, tmp_path: Path, drive_args=(), control_args=(), scena
 def lockstep_run(tmp_path_factory):
     """One lockstep run of the two processes, for the trace and the CAN log tests."""
     tmp_path = tmp_path_factory.mktemp("lockstep")
-    control, drive = run_pair(CHANNEL, tmp_path,
-                              control_args=("--duration", "0.3", "--can-log", str(tmp_path / "can.log")))
+    # the heartbeat is watched on the wall clock even in lockstep, and Python under QEMU TCG pauses
+    # for hundreds of ms now and then: a wide timeout here (the heartbeat's own tests are elsewhere)
+    config = str(drive_config(tmp_path, heartbeat_timeout_ms=3000))
+    control, drive = run_pair(CHANNEL, tmp_path, drive_args=("--drives", config),
+                              control_args=("--drives", config, "--duration", "0.3",
+                                            "--can-log", str(tmp_path / "can.log")))
     return tmp_path, control, drive
 
 
@@ -164,18 +168,20 @@ def test_the_can_log_of_the_run_decodes_with_the_dbc(lockstep_run):
 
 
 def test_real_time_with_the_kernels_periodic_sync(tmp_path):
-    # 100 Hz: Python under QEMU TCG cannot serve 1 kHz; the watchdogs are widened alike
-    scenario = tmp_path / "paper_100hz.toml"
-    scenario.write_text(f'include = "{PAPER}"\n[scenario]\nperiod_s = 0.01\nduration_s = 1.0\n')
-    config = drive_config(tmp_path, tpdo_missing_periods=50, sync_missing_periods=50, rpdo_missing_periods=50)
+    # 50 Hz: Python under QEMU TCG cannot serve 1 kHz, nor 100 Hz every time (a master period costs
+    # 15-50 ms there); the watchdogs are widened alike. What is checked is the kernel's SYNC period.
+    scenario = tmp_path / "paper_50hz.toml"
+    scenario.write_text(f'include = "{PAPER}"\n[scenario]\nperiod_s = 0.02\nduration_s = 1.0\n')
+    config = drive_config(tmp_path, tpdo_missing_periods=50, sync_missing_periods=50, rpdo_missing_periods=50,
+                          heartbeat_timeout_ms=3000)
     (code, out, err), (drive_code, drive_out, drive_err) = run_pair(
         CHANNEL, tmp_path, drive_args=("--mode", "realtime", "--drives", str(config)),
         control_args=("--mode", "realtime", "--drives", str(config)), scenario=scenario)
     assert code == 0, out + err
     report = json.loads((tmp_path / "run" / "bus.json").read_text())
     timing = report["timing"]
-    assert report["mode"] == "realtime" and report["periods"] >= 99
-    assert 9_000 <= timing["sync_period"]["p50_us"] <= 11_000  # the BCM's 10 ms
+    assert report["mode"] == "realtime" and report["periods"] >= 49
+    assert 19_000 <= timing["sync_period"]["p50_us"] <= 21_000  # the BCM's 20 ms
     assert timing["sync_jitter"]["p50_us"] < 2_000
     assert drive_code == 0, drive_out + drive_err
 
