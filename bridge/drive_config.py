@@ -11,6 +11,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
+
+from msgspec import Meta
 
 from core.spec import InputFileError, SpecError, SpecReader, read_toml
 
@@ -44,6 +47,16 @@ class DriveConfig:
                                    f"configures {len(self.joints)} drives, the plant has {n_joints} joints")
 
 
+@dataclass(frozen=True)
+class BusTable:
+    """The [bus] table of a drive file."""
+
+    bitrate: Annotated[int, Meta(description="CAN bit rate, one of " + ", ".join(map(str, STANDARD_BITRATES)),
+                                 extra={"unit": "bit/s"})]
+    max_load_percent: Annotated[float, Meta(gt=0, le=100, description="refuse a configuration whose worst-case "
+                                            "bus load exceeds this", extra={"unit": "%"})] = 100.0
+
+
 def load_drive_config(path: str | Path | None = None) -> DriveConfig:
     """Read and check a drive configuration file (the shipped virtual two-link one by default)."""
     from bridge import protocols
@@ -62,14 +75,10 @@ def load_drive_config(path: str | Path | None = None) -> DriveConfig:
 
 
 def _common(path: Path, root: SpecReader, protocol: str, joint_keys) -> tuple[dict, list[tuple[str, SpecReader]]]:
-    bus = root.table("bus")
-    bus.allow_keys("bitrate", "max_load_percent")
-    bitrate = bus.integer("bitrate")
-    if bitrate not in STANDARD_BITRATES:
-        raise SpecError("bus.bitrate", f"{bitrate} is not a CAN bitrate (one of {', '.join(map(str, STANDARD_BITRATES))})")
-    max_load = bus.number("max_load_percent", 100.0, positive=True)
-    if max_load > 100:
-        raise SpecError("bus.max_load_percent", f"must be <= 100, got {max_load}")
+    bus = root.table("bus").convert(BusTable)
+    if bus.bitrate not in STANDARD_BITRATES:
+        raise SpecError("bus.bitrate",
+                        f"{bus.bitrate} is not a CAN bitrate (one of {', '.join(map(str, STANDARD_BITRATES))})")
     joints: list[tuple[str, SpecReader]] = []
     names: set[str] = set()
     for entry in root.tables("joints"):
@@ -80,5 +89,5 @@ def _common(path: Path, root: SpecReader, protocol: str, joint_keys) -> tuple[di
         names.add(name)
         joints.append((name, entry))
     common = {"path": path, "description": root.string("description", ""), "protocol": protocol,
-              "bitrate": bitrate, "max_bus_load_percent": max_load}
+              "bitrate": bus.bitrate, "max_bus_load_percent": bus.max_load_percent}
     return common, joints

@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
+import re
 import stat
 import tomllib
+import typing
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
+
+import msgspec
 
 
 class InputFileError(ValueError):
@@ -142,6 +147,15 @@ class SpecReader:
             raise SpecError(key, f"{value!r} is not one of: {', '.join(choices)}")
         return value
 
+    def convert(self, target: type, **extra: Any) -> Any:
+        """This table (with `extra` keys added) as `target`, a dataclass whose fields carry their type
+        and bounds (Annotated[..., msgspec.Meta]); unknown keys are refused, every error names the key."""
+        self.allow_keys(*(f.name for f in dataclasses.fields(target) if f.init))
+        try:
+            return msgspec.convert({**self._data, **extra}, target)
+        except msgspec.ValidationError as error:
+            raise _spec_error(error, self.key, {**self._data, **extra}, target) from None
+
     def table(self, name: str) -> SpecReader:
         if not self.has(name):
             return self._default(name, _REQUIRED)
@@ -167,6 +181,47 @@ class SpecReader:
         if name.startswith("["):
             return f"{self.key}{name}"
         return f"{self.key}.{name}" if self.key else name
+
+
+_MESSAGE = re.compile(r"^(?P<problem>.*?)(?: - at `\$(?P<path>[^`]*)`)?$", re.DOTALL)
+_PATH_PART = re.compile(r"\.([^.\[]+)|\[(\d+)\]")
+_MSGSPEC_TYPES = {"int": "an integer", "float": "a number", "str": "a string", "bool": "true or false",
+                  "array": "an array", "object": "a table", "null": "nothing"}
+
+
+def _spec_error(error: msgspec.ValidationError, key: str, data: object, target: type) -> SpecError:
+    """msgspec's "Expected `int` <= 127 - at `$.joints[0].node_id`" as a SpecError on the full
+    dotted key with the project's wording: "must be <= 127, got 128"."""
+    match = _MESSAGE.match(str(error))
+    problem, path = match["problem"], match["path"] or ""
+    if missing := re.fullmatch(r"Object missing required field `(.+)`", problem):
+        path, problem = f"{path}.{missing[1]}", "missing"
+    full_key = key + path if key else path.lstrip(".")
+    if problem == "missing":
+        return SpecError(full_key, problem)
+    value: object = data
+    for name, index in _PATH_PART.findall(path):
+        value = value[name] if name else value[int(index)]  # type: ignore[index]
+    if bound := re.fullmatch(r"Expected `\w+` (.+)", problem):
+        return SpecError(full_key, f"must be {bound[1]}, got {value!r}")
+    if kinds := re.fullmatch(r"Expected `(\w+)`, got `(\w+)`", problem):
+        expected = _MSGSPEC_TYPES.get(kinds[1], kinds[1])
+        return SpecError(full_key, f"expected {expected}, got {_type_name(value)}")
+    if problem.startswith("Invalid enum value") and (choices := _literal_choices(target, path)):
+        listed = ", ".join(map(repr, choices[:-1])) + f" or {choices[-1]!r}"
+        return SpecError(full_key, f"must be {listed}, got {value!r}")
+    return SpecError(full_key, problem[:1].lower() + problem[1:])
+
+
+def _literal_choices(target: type, path: str) -> tuple:
+    """The values a Literal field of `target` allows, for a path one field deep ("" otherwise)."""
+    parts = _PATH_PART.findall(path)
+    if len(parts) != 1 or not parts[0][0]:
+        return ()
+    hint = typing.get_type_hints(target, include_extras=True).get(parts[0][0])
+    while typing.get_origin(hint) is typing.Annotated:
+        hint = typing.get_args(hint)[0]
+    return typing.get_args(hint) if typing.get_origin(hint) is typing.Literal else ()
 
 
 def _as_integer(value: object, key: str, nonnegative: bool) -> int:

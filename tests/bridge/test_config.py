@@ -34,13 +34,13 @@ def test_the_shipped_configuration_loads(config):
 
 @pytest.mark.parametrize("text, key, problem", [
     (edited("node_id = 2", "node_id = 1"), "joints[1].node_id", "node id 1 is already joint 'shoulder'"),
-    (edited("node_id = 1", "node_id = 128"), "joints[0].node_id", "must be 1..127, got 128"),
+    (edited("node_id = 1", "node_id = 128"), "joints[0].node_id", "must be <= 127, got 128"),
     (edited("direction = -1", "direction = 2"), "joints[1].direction", "must be 1 or -1, got 2"),
     (edited("max_torque_permille = 3000", "max_torque_permille = 40000"), "joints[0].max_torque_permille",
-     "must be 1..32767"),
+     "must be <= 32767, got 40000"),
     (edited("rated_torque_mnm = 3000", "rated_torque_mnm = 2.5"), "joints[0].rated_torque_mnm",
      "expected an integer, got a number"),
-    (edited("counts_per_rad = 100_000", "counts_per_rad = -5"), "joints[0].counts_per_rad", "must be > 0, got -5.0"),
+    (edited("counts_per_rad = 100_000", "counts_per_rad = -5"), "joints[0].counts_per_rad", "must be >= 0.001, got -5"),
     (edited("gear_ratio = 10.0", "gear_ratio = \"ten\""), "joints[0].gear_ratio", "expected a number, got a string"),
     (edited("bitrate = 1_000_000", "bitrate = 1_000_001"), "bus.bitrate", "1000001 is not a CAN bitrate"),
     (edited("heartbeat_timeout_ms = 350", "heartbeat_timeout_ms = 50"), "timing.heartbeat_timeout_ms",
