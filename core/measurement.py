@@ -13,6 +13,7 @@ from typing import Any, Literal, Protocol
 import numpy as np
 from numpy.typing import ArrayLike
 
+from core.scenario_schema import NoiseTable, QuantizerTable
 from core.spec import SpecError, SpecReader
 
 NoiseTarget = Literal["q", "qdot", "both"]
@@ -157,31 +158,21 @@ def measurement_from_spec(spec: Mapping[str, Any], n_joints: int, *, key: str = 
     reader.allow_keys("noise", "quantizer")
     stages: list[MeasurementStage] = []
     if reader.has("noise"):
-        noise = reader.table("noise")
-        noise.allow_keys("type", "variance", "hold_s", "seed", "on", "joints")
-        noise.string("type", choices=("gaussian",))
-        joints = noise.integers("joints", None, nonnegative=True)
+        noise_key = f"{key}.noise"
+        noise = reader.table("noise").convert(NoiseTable)
+        joints = None if noise.joints is None else list(noise.joints)
         for i, j in enumerate(joints or ()):
             if j >= n_joints:
                 raise SpecError(
-                    f"{noise.key}.joints[{i}]", f"joint index {j} out of range for {n_joints} joints (0-based)"
+                    f"{noise_key}.joints[{i}]", f"joint index {j} out of range for {n_joints} joints (0-based)"
                 )
         if joints is not None and len(set(joints)) != len(joints):
-            raise SpecError(f"{noise.key}.joints", f"repeated joint index in {joints}")
-        stages.append(
-            GaussianNoise(
-                variance_rad2=noise.number("variance", nonnegative=True),
-                hold_s=noise.number("hold_s", positive=True),
-                seed=noise.integer("seed", nonnegative=True),
-                on=noise.string("on", "q", choices=tuple(_NOISE_CHANNELS)),
-                joints=joints,
-            )
-        )
+            raise SpecError(f"{noise_key}.joints", f"repeated joint index in {joints}")
+        stages.append(GaussianNoise(variance_rad2=noise.variance, hold_s=noise.hold_s, seed=noise.seed,
+                                    on=noise.on, joints=joints))
     if reader.has("quantizer"):
-        quantizer = reader.table("quantizer")
-        quantizer.allow_keys("q_lsb_rad", "qdot_lsb_rad_s")
-        q_lsb_rad = quantizer.number("q_lsb_rad", positive=True)
-        stages.append(Quantizer(q_lsb_rad, quantizer.number("qdot_lsb_rad_s", positive=True)))
+        quantizer = reader.table("quantizer").convert(QuantizerTable)
+        stages.append(Quantizer(quantizer.q_lsb_rad, quantizer.qdot_lsb_rad_s))
     if not stages:
         return Identity()
     return stages[0] if len(stages) == 1 else Chain(*stages)

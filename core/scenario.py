@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 import typing
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +27,8 @@ from controller.registry import CONTROLLERS
 from controller.two_link import TwoLinkArm
 from core.measurement import MeasurementStage, measurement_from_spec
 from core.references import Reference, ReferenceCsvError, reference_from_spec
+from core.scenario_schema import (OPTION_LIMIT, OPTION_SMALLEST, HardwareTable, LoadChangeTable, PlantStep, RunTable,
+                                  TwoLinkTable, bounded)
 from core.spec import InputFileError, SpecError, SpecReader, read_toml
 
 MAX_INCLUDE_DEPTH = 32
@@ -130,13 +133,11 @@ def _build(path: Path, data: dict) -> Scenario:
     def table(name: str, required: bool = True) -> SpecReader:
         return root.table(name) if required or root.has(name) else SpecReader({}, name)
 
-    run = table("scenario")
-    run.allow_keys("name", "description", "duration_s", "period_s", "controller")
-    period_s = run.number("period_s", 1e-3, positive=True)
-    duration_s = run.number("duration_s", positive=True)
+    run = table("scenario").convert(RunTable)
+    period_s, duration_s = run.period_s, run.duration_s
     if duration_s < period_s:
         raise SpecError("scenario.duration_s", f"is shorter than one period ({period_s} s)")
-    controller = run.string("controller", "sofntsm", choices=tuple(CONTROLLERS))
+    controller = SpecReader({"controller": run.controller}, "scenario").string("controller", choices=tuple(CONTROLLERS))
 
     model = _model(table("model"), path)
     n_joints = model.n_joints
@@ -145,10 +146,10 @@ def _build(path: Path, data: dict) -> Scenario:
     measurement_spec = data.get("measurement", {})
     measurement_from_spec(measurement_spec, n_joints)  # checked now, built fresh per run
 
-    hardware = table("hardware", required=False)
-    hardware.allow_keys("actuation", "torque_limit_nm")
-    actuation = hardware.string("actuation", "immediate", choices=("immediate", "next_period"))
-    torque_limit = tuple(hardware.numbers("torque_limit_nm", (), length=n_joints, positive=True))
+    hardware = table("hardware", required=False).convert(HardwareTable)
+    actuation, torque_limit = hardware.actuation, hardware.torque_limit_nm
+    if torque_limit and len(torque_limit) != n_joints:
+        raise SpecError("hardware.torque_limit_nm", f"expected {n_joints} values (one per joint), got {len(torque_limit)}")
 
     options_tables = table("controllers", required=False)
     options_tables.allow_keys(*CONTROLLERS)
@@ -159,10 +160,10 @@ def _build(path: Path, data: dict) -> Scenario:
         try:  # sizes of per-joint gains are checked against the model by the constructor
             controller_class(model, reference, options, period_s=period_s)
         except ValueError as error:
-            raise SpecError(spec.key, str(error)) from None
+            raise option_error(spec.key, typing.get_type_hints(options_class), error) from None
 
-    name = _folder_name(run.string("name", path.stem))
-    return Scenario(path=path, name=name, description=run.string("description", ""),
+    name = _folder_name(run.name or path.stem)
+    return Scenario(path=path, name=name, description=run.description,
                     duration_s=duration_s, period_s=period_s, controller=controller,
                     plant_parameters=plant_parameters, plant_keys=plant_keys, model=model, reference=reference,
                     measurement_spec=measurement_spec, controller_options=controller_options,
@@ -200,14 +201,14 @@ def _plant_parameters(plant: SpecReader, table: dict, n_joints: int) -> tuple[di
         if plant.has(name):
             for j, value in enumerate(plant.numbers(name, length=n_joints), start=1):
                 put(fmu_name.format(j), value, f"{plant.key}.{name}")
-    put("max_step", plant.number("max_step_s", 1e-4, positive=True), f"{plant.key}.max_step_s")
+    step = SpecReader({k: v for k, v in table.items() if k == "max_step_s"}, plant.key).convert(PlantStep)
+    put("max_step", step.max_step_s, f"{plant.key}.max_step_s")
 
     put("load_change", plant.has("load_change"), f"{plant.key}.load_change")
     if plant.has("load_change"):
-        load = plant.table("load_change")
-        load.allow_keys("t_s", "m2")
-        put("t_load", load.number("t_s", nonnegative=True), f"{load.key}.t_s")
-        put("m2_load", load.number("m2", positive=True), f"{load.key}.m2")
+        load = plant.table("load_change").convert(LoadChangeTable)
+        put("t_load", load.t_s, f"{plant.key}.load_change.t_s")
+        put("m2_load", load.m2, f"{plant.key}.load_change.m2")
 
     if plant.has("disturbance"):
         seen = set()
@@ -238,11 +239,8 @@ MODELS_DIR = Path(controller.__file__).parent / "models"  # URDFs shipped with t
 def _model(model: SpecReader, path: Path) -> RobotModel:
     kind = model.string("type", choices=("two_link", "urdf"))
     if kind == "two_link":
-        model.allow_keys("type", "m1", "m2", "l1", "l2", "J1", "J2", "g")
-        return TwoLinkArm(m1=model.number("m1", positive=True), m2=model.number("m2", positive=True),
-                          l1=model.number("l1", positive=True), l2=model.number("l2", positive=True),
-                          J1=model.number("J1", nonnegative=True), J2=model.number("J2", nonnegative=True),
-                          g=model.number("g"))
+        arm = model.convert(TwoLinkTable)
+        return TwoLinkArm(m1=arm.m1, m2=arm.m2, l1=arm.l1, l2=arm.l2, J1=arm.J1, J2=arm.J2, g=arm.g)
     model.allow_keys("type", "urdf")
     return _urdf_model(model.string("urdf"), path, f"{model.key}.urdf")
 
@@ -267,31 +265,44 @@ def _urdf_model(name: str, path: Path, key: str) -> RobotModel:
 
 
 def options_from_table(options_class: type, spec: SpecReader) -> Any:
-    """An options dataclass from a TOML table, by field name and type hint; the dataclass's own
-    checks (p, q, gains, ...) are reported against the table's key."""
+    """An options dataclass from a TOML table: each given key read by the field's type hint, a number
+    finite and within +-OPTION_LIMIT, a non-zero one no smaller than OPTION_SMALLEST in magnitude (a
+    gain of 1e-300 would divide by ~0); the dataclass's own checks (p, q, signs, ...) are reported
+    against the key their message names."""
     hints = typing.get_type_hints(options_class)
     fields = {f.name: f for f in dataclasses.fields(options_class) if f.init}
     spec.allow_keys(*fields)
-    values = {}
-    for name in fields:
-        if not spec.has(name):
-            continue
-        hint = hints[name]
-        if hint is bool:
-            values[name] = spec.boolean(name)
-        elif hint is int:
-            values[name] = spec.integer(name)
-        elif hint is float:
-            values[name] = spec.number(name)
-        elif hint is str:
-            values[name] = spec.string(name)
-        elif get_origin(hint) is Literal:
-            values[name] = spec.string(name, choices=tuple(get_args(hint)))
-        elif get_origin(hint) is tuple:
-            values[name] = tuple(spec.numbers(name))
-        else:
-            raise TypeError(f"{options_class.__name__}.{name}: unsupported option type {hint}")
+    given = [name for name in fields if spec.has(name)]
+    record = dataclasses.make_dataclass(f"{options_class.__name__}Table",
+                                        [(name, option_hint(hints[name])) for name in given], frozen=True)
+    read = spec.convert(record)
+    values = {name: getattr(read, name) for name in given}
+    for name, value in values.items():
+        for i, number in enumerate(value if isinstance(value, tuple) else (value,)):
+            if not isinstance(number, bool) and isinstance(number, float) and 0 < abs(number) < OPTION_SMALLEST:
+                index = f"[{i}]" if isinstance(value, tuple) else ""
+                raise SpecError(f"{spec.key}.{name}{index}",
+                                f"must be 0 or at least {OPTION_SMALLEST} in magnitude, got {number!r}")
     try:
         return options_class(**values)
     except ValueError as error:
-        raise SpecError(spec.key, str(error)) from None
+        raise option_error(spec.key, fields, error) from None
+
+
+def option_hint(hint: Any) -> Any:
+    """The type a TOML value of an option must have, with the bounds of a number."""
+    if hint is float or hint is int:
+        limit = hint(OPTION_LIMIT)
+        return bounded(hint, -limit, limit, "", "a controller option")
+    if get_origin(hint) is tuple:
+        return tuple[option_hint(get_args(hint)[0]), ...]
+    if hint in (bool, str) or get_origin(hint) is Literal:
+        return hint
+    raise TypeError(f"unsupported option type {hint}")
+
+
+def option_error(key: str, fields: Any, error: ValueError) -> SpecError:
+    """A controller's or its options' ValueError on the key its message starts with ("k1 has 3 entries")."""
+    first = re.match(r"\w+", str(error))
+    name = first[0] if first and first[0] in fields else ""
+    return SpecError(f"{key}.{name}" if name else key, str(error))

@@ -39,17 +39,17 @@ def run_cli(capsys, tmp_path, scenario: Path, *extra: str):
     ("[scenario]\ncontroller = \"lqr\"\n", "scenario.controller", "is not one of"),
     # physically inadmissible values (the FMU's parameters are the FMU's to check, when configured)
     ("[plant]\nm2 = -1.5\n", "plant.m2", "must be > 0"),
-    ("[plant.load_change]\nm2 = 0.0\n", "plant.load_change.m2", "must be > 0"),
+    ("[plant.load_change]\nm2 = 0.0\n", "plant.load_change.m2", "must be >= 1e-06, got 0.0"),
     ("[plant]\nl2 = 0.0\n", "plant.l2", "l2 must be > 0"),
     ("[plant]\nq0 = [0.2, nan]\n", "plant.q0[1]", "must be finite"),
     ("[plant]\nqdot0 = [0.0]\n", "plant.qdot0", "expected 2 values"),
     # gain matrices of the wrong size
-    ("[controllers.sofntsm]\nk1 = [3.0, 3.0, 3.0]\n", "controllers.sofntsm", "k1 has 3 entries"),
-    ("[controllers.computed_torque]\nkp = [100.0]\n", "controllers.computed_torque", "kp has 1 entries"),
+    ("[controllers.sofntsm]\nk1 = [3.0, 3.0, 3.0]\n", "controllers.sofntsm.k1", "k1 has 3 entries"),
+    ("[controllers.computed_torque]\nkp = [100.0]\n", "controllers.computed_torque.kp", "kp has 1 entries"),
     # p and q that break 1/2 < q/p < 1 or are not odd
-    ("[controllers.sofntsm]\np = 5\nq = 5\n", "controllers.sofntsm", "q/p must lie in (1/2, 1)"),
-    ("[controllers.sofntsm]\np = 7\nq = 3\n", "controllers.sofntsm", "q/p must lie in (1/2, 1)"),
-    ("[controllers.sofntsm]\np = 6\nq = 5\n", "controllers.sofntsm", "p must be a positive odd integer"),
+    ("[controllers.sofntsm]\np = 5\nq = 5\n", "controllers.sofntsm.q", "q/p must lie in (1/2, 1)"),
+    ("[controllers.sofntsm]\np = 7\nq = 3\n", "controllers.sofntsm.q", "q/p must lie in (1/2, 1)"),
+    ("[controllers.sofntsm]\np = 6\nq = 5\n", "controllers.sofntsm.p", "p must be a positive odd integer"),
     # what the plant FMU does not offer
     ("[plant]\nload_change = 1\n", "plant.load_change", "expected a table"),
     ("[[plant.disturbance]]\njoint = 3\n", "plant.disturbance[0].joint", "must be 1..2"),
