@@ -27,7 +27,7 @@ def _bounded(kind: type, ge: float, le: float, unit: str, text: str) -> Any:
 class JointDrive:
     """One [[joints]] entry of a CiA 402 drive file; its fields' types and bounds are the file's."""
 
-    name: str
+    name: Annotated[str, Meta(description="the joint's name, distinct")]
     node_id: _bounded(int, 1, 127, "", "CANopen node id")
     counts_per_rad: _bounded(float, 1e-3, 1e12, "counts/rad",
                              "position actual 0x6064 per joint rad (encoder counts per rev x gear / 2 pi)")
