@@ -11,6 +11,7 @@ sinusoid terms it offers, its joint count) is checked when the plant is configur
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import re
@@ -269,13 +270,10 @@ def options_from_table(options_class: type, spec: SpecReader) -> Any:
     finite and within +-OPTION_LIMIT, a non-zero one no smaller than OPTION_SMALLEST in magnitude (a
     gain of 1e-300 would divide by ~0); the dataclass's own checks (p, q, signs, ...) are reported
     against the key their message names."""
-    hints = typing.get_type_hints(options_class)
     fields = {f.name: f for f in dataclasses.fields(options_class) if f.init}
     spec.allow_keys(*fields)
-    given = [name for name in fields if spec.has(name)]
-    record = dataclasses.make_dataclass(f"{options_class.__name__}Table",
-                                        [(name, option_hint(hints[name])) for name in given], frozen=True)
-    read = spec.convert(record)
+    given = tuple(name for name in fields if spec.has(name))
+    read = spec.convert(_options_record(options_class, given))
     values = {name: getattr(read, name) for name in given}
     for name, value in values.items():
         for i, number in enumerate(value if isinstance(value, tuple) else (value,)):
@@ -287,6 +285,14 @@ def options_from_table(options_class: type, spec: SpecReader) -> Any:
         return options_class(**values)
     except ValueError as error:
         raise option_error(spec.key, fields, error) from None
+
+
+@functools.cache
+def _options_record(options_class: type, given: tuple[str, ...]) -> type:
+    """The record of the given options, as msgspec reads them (made once: making a dataclass costs ~1 ms)."""
+    hints = typing.get_type_hints(options_class)
+    return dataclasses.make_dataclass(f"{options_class.__name__}Table",
+                                      [(name, option_hint(hints[name])) for name in given], frozen=True)
 
 
 def option_hint(hint: Any) -> Any:
