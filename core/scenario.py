@@ -28,7 +28,7 @@ from controller.registry import CONTROLLERS
 from controller.two_link import TwoLinkArm
 from core.measurement import MeasurementStage, measurement_from_spec
 from core.references import Reference, ReferenceCsvError, reference_from_spec
-from core.scenario_schema import (OPTION_LIMIT, OPTION_SMALLEST, HardwareTable, LoadChangeTable, PlantStep, RunTable,
+from core.scenario_schema import (OPTION_INT_LIMIT, OPTION_SMALLEST, HardwareTable, LoadChangeTable, PlantStep, RunTable,
                                   TwoLinkTable, bounded)
 from core.spec import InputFileError, SpecError, SpecReader, read_toml
 
@@ -134,7 +134,8 @@ def _build(path: Path, data: dict) -> Scenario:
     def table(name: str, required: bool = True) -> SpecReader:
         return root.table(name) if required or root.has(name) else SpecReader({}, name)
 
-    run = table("scenario").convert(RunTable)
+    run_table = table("scenario")
+    run = run_table.convert(RunTable)
     period_s, duration_s = run.period_s, run.duration_s
     if duration_s < period_s:
         raise SpecError("scenario.duration_s", f"is shorter than one period ({period_s} s)")
@@ -163,7 +164,7 @@ def _build(path: Path, data: dict) -> Scenario:
         except ValueError as error:
             raise option_error(spec.key, typing.get_type_hints(options_class), error) from None
 
-    name = _folder_name(run.name or path.stem)
+    name = _folder_name(run.name if run_table.has("name") else path.stem)
     return Scenario(path=path, name=name, description=run.description,
                     duration_s=duration_s, period_s=period_s, controller=controller,
                     plant_parameters=plant_parameters, plant_keys=plant_keys, model=model, reference=reference,
@@ -267,7 +268,7 @@ def _urdf_model(name: str, path: Path, key: str) -> RobotModel:
 
 def options_from_table(options_class: type, spec: SpecReader) -> Any:
     """An options dataclass from a TOML table: each given key read by the field's type hint, a number
-    finite and within +-OPTION_LIMIT, a non-zero one no smaller than OPTION_SMALLEST in magnitude (a
+    finite (an integer within +-OPTION_INT_LIMIT), a non-zero one no smaller than OPTION_SMALLEST in magnitude (a
     gain of 1e-300 would divide by ~0); the dataclass's own checks (p, q, signs, ...) are reported
     against the key their message names."""
     fields = {f.name: f for f in dataclasses.fields(options_class) if f.init}
@@ -277,8 +278,10 @@ def options_from_table(options_class: type, spec: SpecReader) -> Any:
     values = {name: getattr(read, name) for name in given}
     for name, value in values.items():
         for i, number in enumerate(value if isinstance(value, tuple) else (value,)):
-            if not isinstance(number, bool) and isinstance(number, float) and 0 < abs(number) < OPTION_SMALLEST:
-                index = f"[{i}]" if isinstance(value, tuple) else ""
+            index = f"[{i}]" if isinstance(value, tuple) else ""
+            if isinstance(number, float) and not math.isfinite(number):
+                raise SpecError(f"{spec.key}.{name}{index}", f"must be finite, got {number!r}")
+            if isinstance(number, float) and 0 < abs(number) < OPTION_SMALLEST:
                 raise SpecError(f"{spec.key}.{name}{index}",
                                 f"must be 0 or at least {OPTION_SMALLEST} in magnitude, got {number!r}")
     try:
@@ -297,9 +300,10 @@ def _options_record(options_class: type, given: tuple[str, ...]) -> type:
 
 def option_hint(hint: Any) -> Any:
     """The type a TOML value of an option must have, with the bounds of a number."""
-    if hint is float or hint is int:
-        limit = hint(OPTION_LIMIT)
-        return bounded(hint, -limit, limit, "", "a controller option")
+    if hint is int:
+        return bounded(int, -OPTION_INT_LIMIT, OPTION_INT_LIMIT, "", "a controller option")
+    if hint is float:  # finite (checked after reading): the CLI's safe-stop tests use gains of 1e308
+        return float
     if get_origin(hint) is tuple:
         return tuple[option_hint(get_args(hint)[0]), ...]
     if hint in (bool, str) or get_origin(hint) is Literal:

@@ -23,9 +23,9 @@ def text(description: str) -> Any:
 MASS_KG = bounded(float, 1e-6, 1e6, "kg", "a link's mass")
 LENGTH_M = bounded(float, 1e-6, 1e6, "m", "a link's length")
 INERTIA_KG_M2 = bounded(float, 0.0, 1e6, "kg m^2", "a link's moment of inertia about its centre of mass")
-# A controller option given as a number (a gain, a rate, an initial estimate): finite and at most
-# this large in magnitude; controller/validation checks the sign each option needs.
-OPTION_LIMIT = 1e6
+# A controller option given as a number (a gain, a rate, an initial estimate) is finite, an integer
+# one (p, q) at most this large in magnitude; controller/validation checks the sign each needs.
+OPTION_INT_LIMIT = 1_000_000
 OPTION_SMALLEST = 1e-6  # a non-zero option smaller than this would divide by ~0
 
 

@@ -68,8 +68,8 @@ def _options(name: str, options_class: type) -> list[str]:
     lines = [f"### [controllers.{name}]", "", "| key | type | bounds | default |", "|---|---|---|---|"]
     for field in dataclasses.fields(options_class):
         kind, _, bounds, _ = _type(inspect.type_info(option_hint(hints[field.name])))
-        if "number" in kind or "integer" in kind:
-            bounds += f", non-zero ones >= {schema.OPTION_SMALLEST:g} in magnitude" if "number" in kind else ""
+        if "number" in kind:
+            bounds = f"finite, non-zero ones >= {schema.OPTION_SMALLEST:g} in magnitude"
         default = msgspec.json.encode(field.default).decode() if field.default != float("inf") else "inf"
         lines.append(f"| `{field.name}` | {kind} | {bounds} | `{default}` |")
     return lines + [""]
