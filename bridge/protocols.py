@@ -84,6 +84,7 @@ class DriveProtocol(Protocol):
     name: str
     config_keys: tuple[str, ...]  # top-level drive-file keys of the protocol's own part
     joint_keys: tuple[str, ...]  # keys of a [[joints]] entry besides `name`
+    file_records: tuple[tuple[str, type], ...]  # (table, typed record) of its part, for docs/file_reference.md
 
     def read_config(self, common: dict, root: SpecReader, joints: Sequence[tuple[str, SpecReader]]) -> DriveConfig:
         """The drive file's protocol part (SpecError naming the key): a DriveConfig (or subclass) with

@@ -11,7 +11,7 @@ import typing
 import msgspec
 from msgspec import inspect
 
-from bridge.cia402.config import JointDrive, Timing
+from bridge import protocols
 from bridge.drive_config import BusTable
 from controller.registry import CONTROLLERS
 from core import scenario_schema as schema
@@ -21,9 +21,14 @@ SCENARIO_TABLES = (("[scenario]", schema.RunTable), ("[model] (type = \"two_link
                    ("[plant] (generic keys; the others are FMU parameters by name)", schema.PlantStep),
                    ("[plant.load_change]", schema.LoadChangeTable), ("[measurement.noise]", schema.NoiseTable),
                    ("[measurement.quantizer]", schema.QuantizerTable), ("[hardware]", schema.HardwareTable))
-DRIVE_TABLES = (("[bus]", BusTable), ("[timing] (protocol = \"cia402\")", Timing),
-                ("[[joints]] (protocol = \"cia402\")", JointDrive))
-DEFAULTS = {(JointDrive, "name"): "`joint1`, `joint2`, ..."}  # defaults the generic reader gives
+JOINT_NAME_DEFAULT = "`joint1`, `joint2`, ..."  # what the generic reader gives a [[joints]] entry without a name
+
+
+def _drive_tables() -> list[tuple[str, type]]:
+    """[bus], then each protocol's tables (bridge.protocols: the application knows no protocol by name;
+    one that declares no records adds none)."""
+    return [("[bus]", BusTable)] + [(f'{title} (protocol = "{name}")', record) for name in protocols.names()
+                                    for title, record in getattr(protocols.get(name), "file_records", ())]
 
 
 def _type(info: inspect.Type) -> tuple[str, str, str, str]:
@@ -57,8 +62,12 @@ def _table(title: str, record: type) -> list[str]:
     lines = [f"### {title}", "", "| key | type | unit | bounds | default | meaning |", "|---|---|---|---|---|---|"]
     for field in inspect.type_info(record).fields:
         kind, unit, bounds, description = _type(field.type)
-        default = DEFAULTS.get((record, field.name)) or ("required" if field.required else "none" if field.default is None
-                   else f"`{msgspec.json.encode(field.default).decode()}`")
+        if title.startswith("[[joints]]") and field.name == "name":
+            default = JOINT_NAME_DEFAULT
+        elif field.required:
+            default = "required"
+        else:
+            default = "none" if field.default is None else f"`{msgspec.json.encode(field.default).decode()}`"
         lines.append(f"| `{field.name}` | {kind} | {unit} | {bounds} | {default} | {description} |")
     return lines + [""]
 
@@ -90,6 +99,6 @@ def generate() -> str:
         lines += _options(name, options_class)
     lines += ["## Drive files", "", "`protocol` (string, required: one of the installed protocols, e.g. `\"cia402\"`),",
               "`description` (string), `eds` (cia402: the EDS file, relative to the drive file).", ""]
-    for title, record in DRIVE_TABLES:
+    for title, record in _drive_tables():
         lines += _table(title, record)
     return "\n".join(lines).rstrip() + "\n"

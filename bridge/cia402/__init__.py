@@ -21,6 +21,7 @@ class Cia402Protocol:
     name = "cia402"
     config_keys = _config.CONFIG_KEYS
     joint_keys = _config.JOINT_KEYS
+    file_records = (("[timing]", _config.Timing), ("[[joints]]", _config.JointDrive))
 
     def read_config(self, common, root, joints):
         return _config.read_config(common, root, joints)
