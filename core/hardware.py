@@ -10,7 +10,7 @@ from typing import Literal, NamedTuple, Protocol
 
 import numpy as np
 
-from plant_fmu.plant import PlantFmu, PlantMessage, PlantState
+from plant_fmu.plant import PlantError, PlantFmu, PlantMessage, PlantState
 from core.events import Event
 from core.measurement import MeasurementStage
 
@@ -158,7 +158,10 @@ class DirectHardware:
             self._applied = tau
         else:
             self._applied, self._pending = self._pending, tau
-        self._state = self.plant.step(t, self.period_s, self._applied)
+        try:
+            self._state = self.plant.step(t, self.period_s, self._applied)
+        except PlantError as error:  # a diverged or failed plant: the period is not complete, as a drive faults
+            raise SafeStop(f"t = {t:.6f} s: the plant FMU failed: {error}") from error
         self._k += 1
 
     def diagnostics(self) -> dict[str, np.ndarray | float]:
