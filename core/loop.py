@@ -35,20 +35,30 @@ def _check_signal_names(measured: dict, hardware: dict, controller: dict) -> Non
 
 
 class GridReference:
-    """A reference evaluated once, vectorized, on the loop's time grid t_k = t0 + k dt; calls at
-    those instants are table look-ups, calls elsewhere are passed through."""
+    """A reference evaluated vectorized on the loop's time grid t_k = t0 + k dt, a block of periods
+    at a time (so memory does not grow with the run's length); calls at those instants are table
+    look-ups, calls elsewhere are passed through. block_s: simulated time (s) of one block."""
 
-    def __init__(self, reference: Reference, t0: float, period_s: float, n_steps: int):
+    def __init__(self, reference: Reference, t0: float, period_s: float, n_steps: int, block_s: float = 2.0):
         self.n_joints = reference.n_joints
-        self._reference, self._t0, self._period_s = reference, t0, period_s
-        grid = t0 + np.arange(n_steps) * period_s
-        self._table = reference.sample_many(grid)
+        self._reference, self._t0, self._period_s, self._n_steps = reference, t0, period_s, n_steps
+        self._block_steps = max(1, min(n_steps, 1 << 16, round(block_s / period_s)))
+        self._first = -1  # the grid index of the table's first row; none sampled yet
+        self._table: ReferenceSample | None = None
+
+    def _block(self, k: int) -> ReferenceSample:
+        first = k - k % self._block_steps
+        if first != self._first:
+            grid = self._t0 + np.arange(first, min(first + self._block_steps, self._n_steps)) * self._period_s
+            self._table, self._first = self._reference.sample_many(grid), first
+        return self._table
 
     def __call__(self, t: float) -> ReferenceSample:
         k = round((t - self._t0) / self._period_s)
-        if 0 <= k < len(self._table.q) and abs(self._t0 + k * self._period_s - t) <= 1e-9 * self._period_s:
-            q, qd, qdd, qddd = self._table
-            return ReferenceSample(q[k], qd[k], qdd[k], qddd[k])
+        if 0 <= k < self._n_steps and abs(self._t0 + k * self._period_s - t) <= 1e-9 * self._period_s:
+            q, qd, qdd, qddd = self._block(k)
+            i = k - self._first
+            return ReferenceSample(q[i], qd[i], qdd[i], qddd[i])
         return self._reference(t)
 
 

@@ -12,8 +12,8 @@ import threading
 import time
 from pathlib import Path
 
-from sofntsm.cli_common import (EXIT_INTERRUPTED, EXIT_OK, EXIT_SAFE_STOP, check_outputs, fail, load_run_scenario,
-                                report_run, shared_bus_spec, tracing)
+from sofntsm.cli_common import (EXIT_INTERRUPTED, EXIT_OK, EXIT_SAFE_STOP, check_outputs, check_run_length, fail,
+                                load_run_scenario, report_run, shared_bus_spec, tracing)
 
 
 def _drive_config(args: argparse.Namespace, n_joints: int):
@@ -98,6 +98,7 @@ def control_command(args: argparse.Namespace) -> int:
     controller = args.controller or scenario.controller
     out_dir = args.out or Path("runs") / scenario.name / f"{controller}-bus"
     check_outputs(args, out_dir)
+    check_run_length(scenario, args)
     traced = tracing(args)
     with trace_writer(traced, args.rerun, args.mode) as background:  # forked before the bus is opened
         run = _control(args, spec, scenario, config, controller)

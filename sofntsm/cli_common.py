@@ -4,6 +4,8 @@ the `--bus` argument, the output checks made before a run computes, and the run'
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 from pathlib import Path
 
@@ -58,9 +60,43 @@ def load_run_scenario(args: argparse.Namespace):
     from core.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    if getattr(args, "duration", None) is not None:
-        scenario = scenario.with_duration(args.duration)
+    duration = getattr(args, "duration", None)
+    if duration is not None:
+        if not (math.isfinite(duration) and duration > 0):
+            raise CommandError(f"--duration {duration:g}: must be a finite time > 0 s")
+        scenario = scenario.with_duration(duration)
     return scenario
+
+
+TRACE_BYTES_PER_PERIOD = (3000, 1500)  # (fixed, per joint): a trace's peak memory a period, written out (measured)
+
+
+def physical_memory_bytes() -> int:
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def check_run_length(scenario, args: argparse.Namespace, traces: int = 1) -> None:
+    """At least one control period, and traces (one a controller) that fit in this machine's memory:
+    refused before anything runs, naming --duration or the scenario's duration_s."""
+    from core.scenario import ScenarioError
+
+    duration = getattr(args, "duration", None)
+    def refuse(problem: str):
+        if duration is not None:
+            return CommandError(f"--duration {duration:g}: {problem}")
+        return ScenarioError(scenario.path, "scenario.duration_s", problem)
+
+    n_steps = scenario.n_steps
+    if n_steps < 1:
+        raise refuse(f"{scenario.duration_s:g} s is shorter than one control period ({scenario.period_s:g} s)")
+    fixed, per_joint = TRACE_BYTES_PER_PERIOD
+    needed = traces * n_steps * (fixed + per_joint * scenario.n_joints)
+    available = physical_memory_bytes()
+    if needed > available:
+        raise refuse(f"{n_steps} periods of {scenario.period_s:g} s need about {needed / 2**30:.3g} GiB for "
+                     f"{'the trace' if traces == 1 else f'{traces} traces'} "
+                     f"(~{needed // (traces * n_steps)} bytes a period), more than this machine's "
+                     f"{available / 2**30:.3g} GiB of memory")
 
 
 def bus_argument(text: str):

@@ -8,8 +8,8 @@ import argparse
 import contextlib
 from pathlib import Path
 
-from sofntsm.cli_common import (DIRECT, EXIT_OK, EXIT_SAFE_STOP, VIRTUAL, check_outputs, load_run_scenario,
-                                progress, report_run, tracing)
+from sofntsm.cli_common import (DIRECT, EXIT_OK, EXIT_SAFE_STOP, VIRTUAL, check_outputs, check_run_length,
+                                load_run_scenario, progress, report_run, tracing)
 
 
 def _execute(args: argparse.Namespace, scenario, controller: str, on_step, plant=None, can_log: Path | None = None):
@@ -36,6 +36,7 @@ def run_command(args: argparse.Namespace) -> int:
     controller = args.controller or scenario.controller
     out_dir = args.out or Path("runs") / scenario.name / controller
     check_outputs(args, out_dir)
+    check_run_length(scenario, args)
     traced = tracing(args)
     with trace_writer(traced, args.rerun, args.mode) as background:
         bar, on_step = progress(scenario.n_steps, f"{scenario.name}/{controller}")
@@ -60,6 +61,7 @@ def compare_command(args: argparse.Namespace) -> int:
     controllers = args.controllers or list(PAPER_CONTROLLERS)
     out_dir = args.out or Path("runs") / scenario.name / "compare"
     check_outputs(args, out_dir)
+    check_run_length(scenario, args, traces=len(controllers))
     runs = {}
     traced = tracing(args)
     with trace_writer(traced, args.rerun, args.mode) as background:

@@ -106,7 +106,7 @@ def test_error_in_an_included_file_names_that_file(capsys, tmp_path):
 
 def test_bad_duration_on_the_command_line(capsys, tmp_path):
     code, lines, _ = run_cli(capsys, tmp_path, PAPER, "--duration", "-1")
-    assert code == EXIT_BAD_INPUT and "scenario.duration_s: must be > 0" in lines[0]
+    assert code == EXIT_BAD_INPUT and "--duration -1: must be a finite time > 0 s" in lines[0]
 
 
 def _with_model(tmp_path, model: str, name: str = "urdf.toml") -> Path:
