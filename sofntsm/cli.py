@@ -32,12 +32,15 @@ def _fmu_build(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from sofntsm.report import write_report
+    from sofntsm.report import RunFolderError, write_report
 
     if not (args.run_dir / "metrics.json").exists() and not any(args.run_dir.glob("*/metrics.json")):
         return fail("report", f"{args.run_dir}: not a run folder (no metrics.json in it or its subfolders)",
                     EXIT_BAD_INPUT)
-    print(f"written: {write_report(args.run_dir, args.out)}")
+    try:
+        print(f"written: {write_report(args.run_dir, args.out)}")
+    except RunFolderError as error:
+        return fail("report", str(error), EXIT_BAD_INPUT)
     return EXIT_OK
 
 

@@ -15,6 +15,8 @@ import csv
 import json
 import math
 import re
+import zipfile
+import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -52,27 +54,76 @@ class RunData:
 
 # ---- reading ---------------------------------------------------------------------------------
 
+class RunFolderError(ValueError):
+    """A run folder the report cannot read: the file and the problem, on one line."""
+
+    def __init__(self, path: Path, problem: str):
+        super().__init__(f"{path}: {problem}")
+
+
 def is_run_dir(folder: Path) -> bool:
     folder = Path(folder)
     return (folder / SUMMARY_FILE).is_file() and any((folder / name).is_file() for name in TRACE_FILES)
 
 
 def read_trace(run_dir: Path) -> dict[str, np.ndarray]:
-    """A run folder's signals by name: from trace.npz, or from trace.csv in an older folder."""
+    """A run folder's signals by name: from trace.npz, or from trace.csv in an older folder; a
+    trace that is unreadable, has no periods, no time "t" or signals of unequal length is a RunFolderError."""
     npz = Path(run_dir) / TRACE_FILES[0]
-    if npz.is_file():
-        with np.load(npz) as stored:
-            return {name: stored[name] for name in stored.files}
-    return read_trace_csv(Path(run_dir) / TRACE_FILES[1])
+    if not npz.is_file():
+        return read_trace_csv(Path(run_dir) / TRACE_FILES[1])
+    unreadable = (OSError, EOFError, ValueError, zipfile.BadZipFile, zlib.error)  # truncated, empty, pickled objects
+    try:
+        stored = np.load(npz)
+    except unreadable as error:
+        raise RunFolderError(npz, f"not a readable trace ({type(error).__name__}: {error})") from None
+    if not isinstance(stored, np.lib.npyio.NpzFile):  # a plain array: a .npy file under this name
+        raise RunFolderError(npz, "not a trace of named signals")
+    try:
+        with stored:
+            signals = {name: stored[name] for name in stored.files}
+    except unreadable as error:
+        raise RunFolderError(npz, f"not a readable trace ({type(error).__name__}: {error})") from None
+    for name, values in signals.items():
+        if values.dtype.kind not in "fiub":
+            raise RunFolderError(npz, f"signal {name!r} is not numeric (dtype {values.dtype})")
+    return _checked_trace(npz, signals)
+
+
+def _checked_trace(path: Path, signals: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    if "t" not in signals:
+        raise RunFolderError(path, "no time signal 't'")
+    n = len(signals["t"])
+    if n == 0:
+        raise RunFolderError(path, "no periods (an empty trace)")
+    for name, values in signals.items():
+        if values.ndim not in (1, 2) or len(values) != n:
+            raise RunFolderError(path, f"signal {name!r} has shape {values.shape}, not {n} rows as 't' has")
+    return {name: values.astype(float, copy=False) for name, values in signals.items()}
 
 
 def read_trace_csv(path: Path) -> dict[str, np.ndarray]:
     """Signals from trace.csv's flat columns: q1, ..., qn back into "q" of shape (n_steps, n); a column
     whose trailing number does not start a run 1, 2, ... (such as "m2") is a scalar signal."""
-    with open(path, newline="") as file:
-        reader = csv.reader(file)
-        header = next(reader)
-        rows = [[float(cell) for cell in row] for row in reader]
+    try:
+        with open(path, newline="") as file:
+            reader = csv.reader(file)
+            header = next(reader, [])
+            if not header:
+                raise RunFolderError(path, "empty (no header line)")
+            rows = []
+            for row in reader:
+                if len(row) != len(header):
+                    raise RunFolderError(path, f"line {reader.line_num}: {len(row)} cells, the header has "
+                                               f"{len(header)} (a truncated file?)")
+                try:
+                    rows.append([float(cell) for cell in row])
+                except ValueError:
+                    column, cell = next((h, c) for h, c in zip(header, row) if not _is_number(c))
+                    raise RunFolderError(path, f"line {reader.line_num}, column {column!r}: {cell!r} is not "
+                                               "a number") from None
+    except (OSError, UnicodeDecodeError, csv.Error) as error:
+        raise RunFolderError(path, f"not a readable trace ({error})") from None
     data = np.array(rows, dtype=float).reshape(len(rows), len(header))
     signals: dict[str, np.ndarray] = {}
     k = 0
@@ -87,7 +138,15 @@ def read_trace_csv(path: Path) -> dict[str, np.ndarray]:
         else:
             signals[header[k]] = data[:, k]
             k += 1
-    return signals
+    return _checked_trace(path, signals)
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
 
 
 def _metrics_from_dict(table: Mapping[str, Mapping[str, float | None]] | None) -> RunMetrics | None:
@@ -106,9 +165,45 @@ def _metrics_from_dict(table: Mapping[str, Mapping[str, float | None]] | None) -
     return RunMetrics(tuple(joints))
 
 
+def read_summary(path: Path) -> dict:
+    """metrics.json as sofntsm.run.run_summary writes it; anything else is a RunFolderError."""
+    try:
+        text = path.read_text()
+        summary = json.loads(text)
+    except (OSError, UnicodeDecodeError) as error:
+        raise RunFolderError(path, f"not readable ({error})") from None
+    except json.JSONDecodeError as error:
+        raise RunFolderError(path, "empty" if not text.strip() else f"not JSON ({error})") from None
+    if not isinstance(summary, dict):
+        raise RunFolderError(path, f"not a JSON object but a {type(summary).__name__}")
+    for key, kinds in (("controller", str), ("scenario", str), ("safe_stop", (str, type(None))),
+                       ("duration_s", (int, float, type(None))), ("period_s", (int, float, type(None))),
+                       ("clamped_commands", (int, type(None))), ("events", list), ("metrics", (dict, type(None)))):
+        value = summary.get(key)
+        if key in summary and (not isinstance(value, kinds) or isinstance(value, bool)):
+            raise RunFolderError(path, f"{key}: {value!r} is not what sofntsm writes there")
+    controller = summary.get("controller", "unnamed")
+    if controller in ("", ".", "..") or any(sep in controller for sep in "/\\"):  # a comparison's figures go there
+        raise RunFolderError(path, f"controller: {controller!r} is no controller name")
+    for k, event in enumerate(summary.get("events", [])):
+        if not (isinstance(event, dict) and isinstance(event.get("t_s"), (int, float))
+                and isinstance(event.get("text"), str)):
+            raise RunFolderError(path, f"events[{k}]: not an event {{\"t_s\": s, \"text\": ...}}")
+    metrics = summary.get("metrics") or {}
+    for index, joints in metrics.items():
+        if not (isinstance(joints, dict) and joints
+                and all(value is None or isinstance(value, (int, float)) for value in joints.values())):
+            raise RunFolderError(path, f"metrics.{index}: not a number (or null) per joint")
+    if len({len(joints) for joints in metrics.values()}) > 1:
+        raise RunFolderError(path, "metrics: not the same joints for every index")
+    return summary
+
+
 def read_run(run_dir: Path) -> RunData:
     run_dir = Path(run_dir)
-    summary = json.loads((run_dir / SUMMARY_FILE).read_text())
+    if not any((run_dir / name).is_file() for name in TRACE_FILES):
+        raise RunFolderError(run_dir, f"{SUMMARY_FILE} but no trace ({' or '.join(TRACE_FILES)})")
+    summary = read_summary(run_dir / SUMMARY_FILE)
     return RunData(controller=summary.get("controller", run_dir.name), scenario=summary.get("scenario", ""),
                    signals=read_trace(run_dir), metrics=_metrics_from_dict(summary.get("metrics")),
                    events=[Event(float(e["t_s"]), e["text"], e.get("severity", "info")) for e in summary.get("events", [])], summary=summary)
@@ -117,9 +212,9 @@ def read_run(run_dir: Path) -> RunData:
 def read_runs(folder: Path) -> list[RunData]:
     """The run of a run folder, or the runs of a comparison folder's subfolders (PAPER_ORDER, then by name)."""
     folder = Path(folder)
-    if is_run_dir(folder):
+    if (folder / SUMMARY_FILE).is_file():
         return [read_run(folder)]
-    runs = [read_run(sub) for sub in sorted(folder.iterdir()) if sub.is_dir() and is_run_dir(sub)]
+    runs = [read_run(sub) for sub in sorted(folder.iterdir()) if sub.is_dir() and (sub / SUMMARY_FILE).is_file()]
     if not runs:
         raise FileNotFoundError(f"{folder}: neither a run folder ({SUMMARY_FILE} and {' or '.join(TRACE_FILES)}) "
                                 "nor one of run folders")
