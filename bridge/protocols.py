@@ -63,7 +63,8 @@ class VirtualDrives(Protocol):
         """Power-on: whatever the drives send before a master talks to them."""
 
     def poll(self, timeout_s: float) -> bool:
-        """Handle at most one frame from the bus, waiting up to timeout_s; run the watchdogs."""
+        """Handle at most one frame from the bus, waiting up to timeout_s; run the watchdogs. True if
+        a frame from another node (a master) came, not one of the drives' own frames echoed back."""
 
     def handle(self, msg: can.Message) -> None:
         """Handle one frame (a synchronous bus calls this in the sender's thread)."""

@@ -65,11 +65,12 @@ def drive_command(args: argparse.Namespace, stop: threading.Event | None = None)
             print(f"READY drives {', '.join(map(str, config.node_ids))} on {spec}", flush=True)
             if args.mode == "realtime":
                 freeze_collector()
-            last = time.monotonic()
+            last, abandoned = time.monotonic(), None
             while not stop.is_set():
                 if drives.poll(0.05):
                     last = time.monotonic()
-                elif args.idle_timeout is not None and time.monotonic() - last > args.idle_timeout:
+                elif (idle_s := _idle_timeout_s(args, drives)) is not None and time.monotonic() - last > idle_s:
+                    abandoned = f"no master heard for {idle_s:g} s after the fault" if _faulted(drives) else None
                     break
                 if args.once and drives.all_released:
                     break
@@ -84,7 +85,24 @@ def drive_command(args: argparse.Namespace, stop: threading.Event | None = None)
                       "faults": [vars(f) for f in report.faults]}), flush=True)
     if received:
         return fail("drive", "interrupted", EXIT_INTERRUPTED)
+    if abandoned:
+        return fail("drive", abandoned, EXIT_SAFE_STOP)
     return EXIT_SAFE_STOP if report.faults else EXIT_OK
+
+
+FAULT_IDLE_TIMEOUT_S = 5.0  # a faulted drive without --idle-timeout waits this long for a master, then exits
+
+
+def _faulted(drives) -> bool:
+    return bool(getattr(drives.report, "faults", ()))
+
+
+def _idle_timeout_s(args: argparse.Namespace, drives) -> float | None:
+    """How long the drive command waits without a master's frame: --idle-timeout, or once a drive
+    has faulted (its master killed, say) FAULT_IDLE_TIMEOUT_S; None: for ever."""
+    if args.idle_timeout is not None:
+        return args.idle_timeout
+    return FAULT_IDLE_TIMEOUT_S if _faulted(drives) else None
 
 
 # --- controller side -----------------------------------------------------------------------------

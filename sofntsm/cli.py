@@ -107,7 +107,9 @@ def build_parser() -> argparse.ArgumentParser:
     _bus_options(drive, in_process=False)
     drive.add_argument("--once", action="store_true",
                        help="exit when the master ends its session (NMT stop after a run)")
-    drive.add_argument("--idle-timeout", type=float, metavar="S", help="exit after S seconds without a frame")
+    drive.add_argument("--idle-timeout", type=float, metavar="S",
+                       help="exit after S seconds without a master's frame (default: never, but 5 s once a drive "
+                            "has faulted; exit 3 after a fault)")
     drive.set_defaults(handler=drive_command)
 
     control = commands.add_parser("control", help="controller side: the bus master running a controller")

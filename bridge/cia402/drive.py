@@ -149,14 +149,16 @@ class VirtualDrives(DriveObjects):
 
     # --- frames ----------------------------------------------------------------------------------
     def poll(self, timeout_s: float) -> bool:
-        """Handle at most one frame, waiting up to timeout_s (less when the SYNC watchdog is due)."""
+        """Handle at most one frame, waiting up to timeout_s (less when the SYNC watchdog is due).
+        True if it came from another node: the drives' own frames echoed back (udp_multicast
+        delivers a sender's frames to itself) are no sign of a master."""
         if self._sync_armed and timeout_s > 0:
             timeout_s = max(0.0, min(timeout_s, self._last_sync + self._sync_timeout_s - time.monotonic()))
         msg = self.bus.recv(timeout_s)
         if msg is not None:
             self.handle(msg)
         self.check_watchdogs()  # (a SYNC just handled has moved _last_sync)
-        return msg is not None
+        return msg is not None and msg.arbitration_id not in self._own_ids
 
     def check_watchdogs(self) -> None:
         """The SYNC watchdog: drives with torque enabled fault when SYNC stays away too long."""
