@@ -139,6 +139,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def dispatch(args: argparse.Namespace, **handler_kwargs) -> int:
     """The command's handler, its errors turned into one line on stderr and the exit code."""
+    try:
+        return _handled(args, **handler_kwargs)
+    except KeyboardInterrupt:  # (also while _handled imports what it needs)
+        return fail(args.command, "interrupted", EXIT_INTERRUPTED)
+
+
+def _handled(args: argparse.Namespace, **handler_kwargs) -> int:
     from core.hardware import SafeStop
 
     try:
@@ -147,8 +154,6 @@ def dispatch(args: argparse.Namespace, **handler_kwargs) -> int:
         return fail(args.command, str(error), EXIT_BAD_INPUT)
     except SafeStop as error:  # before the first period of a bus run (run_loop catches it from there on)
         return fail(args.command, f"safe stop: {error}", EXIT_SAFE_STOP)
-    except KeyboardInterrupt:
-        return fail(args.command, "interrupted", EXIT_INTERRUPTED)
     except Exception as error:
         if is_setup_failure(error):
             return fail(args.command, str(error), EXIT_FAILURE)
@@ -160,10 +165,15 @@ def _terminated(signum, frame) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    argv = sys.argv[1:] if argv is None else argv
     in_main_thread = threading.current_thread() is threading.main_thread()
+    # first: SIGTERM while the parser imports the controllers (numpy) is an interruption too
     previous = signal.signal(signal.SIGTERM, _terminated) if in_main_thread else None
     try:
+        try:
+            args = build_parser().parse_args(argv)
+        except KeyboardInterrupt:
+            return fail(argv[0] if argv else "", "interrupted", EXIT_INTERRUPTED)
         return dispatch(args)
     finally:
         if previous is not None:  # None: not ours to set (another thread, or a handler set outside Python)
