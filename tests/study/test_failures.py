@@ -22,7 +22,7 @@ def test_a_failing_point_is_recorded_with_its_reason_and_the_others_run(tmp_path
     rows = table_without_wall_time(tmp_path / "out").to_pylist()
     assert [row["plant.q0[1]"] for row in rows] == [2.1, 1e6]
     assert rows[0]["error"] is None and rows[0]["safe_stop"] is None and rows[0]["iae_joint1"] > 0
-    assert "non-finite" in rows[1]["error"] and rows[1]["iae_joint1"] != rows[1]["iae_joint1"]  # NaN
+    assert rows[1]["error"] is None and "non-finite" in rows[1]["safe_stop"]  # the plant's failure: a safe stop
     summary = (tmp_path / "out" / "summary.md").read_text()
     assert "| sofntsm | 2 | 1 | 50.0% |" in summary and "non-finite" in summary
 
