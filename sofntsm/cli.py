@@ -32,12 +32,15 @@ def _fmu_build(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from sofntsm.report import write_report
+    from sofntsm.report import RunFolderError, write_report
 
     if not (args.run_dir / "metrics.json").exists() and not any(args.run_dir.glob("*/metrics.json")):
         return fail("report", f"{args.run_dir}: not a run folder (no metrics.json in it or its subfolders)",
                     EXIT_BAD_INPUT)
-    print(f"written: {write_report(args.run_dir, args.out)}")
+    try:
+        print(f"written: {write_report(args.run_dir, args.out)}")
+    except RunFolderError as error:
+        return fail("report", str(error), EXIT_BAD_INPUT)
     return EXIT_OK
 
 
@@ -104,7 +107,9 @@ def build_parser() -> argparse.ArgumentParser:
     _bus_options(drive, in_process=False)
     drive.add_argument("--once", action="store_true",
                        help="exit when the master ends its session (NMT stop after a run)")
-    drive.add_argument("--idle-timeout", type=float, metavar="S", help="exit after S seconds without a frame")
+    drive.add_argument("--idle-timeout", type=float, metavar="S",
+                       help="exit after S seconds without a master's frame (default: never, but 5 s once a drive "
+                            "has faulted; exit 3 after a fault)")
     drive.set_defaults(handler=drive_command)
 
     control = commands.add_parser("control", help="controller side: the bus master running a controller")
@@ -134,6 +139,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def dispatch(args: argparse.Namespace, **handler_kwargs) -> int:
     """The command's handler, its errors turned into one line on stderr and the exit code."""
+    try:
+        return _handled(args, **handler_kwargs)
+    except KeyboardInterrupt:  # (also while _handled imports what it needs)
+        return fail(args.command, "interrupted", EXIT_INTERRUPTED)
+
+
+def _handled(args: argparse.Namespace, **handler_kwargs) -> int:
     from core.hardware import SafeStop
 
     try:
@@ -142,8 +154,6 @@ def dispatch(args: argparse.Namespace, **handler_kwargs) -> int:
         return fail(args.command, str(error), EXIT_BAD_INPUT)
     except SafeStop as error:  # before the first period of a bus run (run_loop catches it from there on)
         return fail(args.command, f"safe stop: {error}", EXIT_SAFE_STOP)
-    except KeyboardInterrupt:
-        return fail(args.command, "interrupted", EXIT_INTERRUPTED)
     except Exception as error:
         if is_setup_failure(error):
             return fail(args.command, str(error), EXIT_FAILURE)
@@ -155,10 +165,15 @@ def _terminated(signum, frame) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    argv = sys.argv[1:] if argv is None else argv
     in_main_thread = threading.current_thread() is threading.main_thread()
+    # first: SIGTERM while the parser imports the controllers (numpy) is an interruption too
     previous = signal.signal(signal.SIGTERM, _terminated) if in_main_thread else None
     try:
+        try:
+            args = build_parser().parse_args(argv)
+        except KeyboardInterrupt:
+            return fail(argv[0] if argv else "", "interrupted", EXIT_INTERRUPTED)
         return dispatch(args)
     finally:
         if previous is not None:  # None: not ours to set (another thread, or a handler set outside Python)
