@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
+from collections.abc import Callable
 from pathlib import Path
 
+from sofntsm.cli_common import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK, fail
 from sofntsm.study.engines import ENGINES
-
-EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2  # as sofntsm.cli
 
 
 def register(commands) -> None:
@@ -41,19 +40,27 @@ def _positive(text: str) -> int:
     return value
 
 
-def _sweep(args: argparse.Namespace) -> int:
+def _failing(command: str, work: Callable[[], int]) -> int:
+    """work(), a bad study or scenario file as exit 2 and an engine that cannot be had as exit 1."""
     from core.spec import InputFileError
     from sofntsm.study.engines import EngineUnavailable
-    from sofntsm.study.sweep import sweep
 
     try:
-        outcome = sweep(args.study, args.engine, args.workers, args.address, args.out, args.resume)
+        return work()
     except InputFileError as error:
-        print(f"sofntsm sweep: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return fail(command, str(error), EXIT_BAD_INPUT)
     except EngineUnavailable as error:
-        print(f"sofntsm sweep: {error}", file=sys.stderr)
-        return EXIT_FAILURE
+        return fail(command, str(error), EXIT_FAILURE)
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    return _failing("sweep", lambda: _report_sweep(args))
+
+
+def _report_sweep(args: argparse.Namespace) -> int:
+    from sofntsm.study.sweep import sweep
+
+    outcome = sweep(args.study, args.engine, args.workers, args.address, args.out, args.resume)
     kept = f", {outcome.runs - outcome.ran} kept from before" if outcome.runs > outcome.ran else ""
     print(f"{args.study}: {outcome.runs} runs ({outcome.ran} on {args.engine}{kept}), {outcome.failures} failed")
     if outcome.summary_path is not None:
@@ -63,18 +70,13 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _tune(args: argparse.Namespace) -> int:
-    from core.spec import InputFileError
-    from sofntsm.study.engines import EngineUnavailable
+    return _failing("tune", lambda: _report_tune(args))
+
+
+def _report_tune(args: argparse.Namespace) -> int:
     from sofntsm.study.tune import tune
 
-    try:
-        outcome = tune(args.study, args.trials, args.workers, args.out)
-    except InputFileError as error:
-        print(f"sofntsm tune: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except EngineUnavailable as error:
-        print(f"sofntsm tune: {error}", file=sys.stderr)
-        return EXIT_FAILURE
+    outcome = tune(args.study, args.trials, args.workers, args.out)
     print((outcome.out_dir / "pareto.md").read_text())
     print(f"written: {outcome.out_dir}")
     return EXIT_OK
