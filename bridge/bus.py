@@ -82,3 +82,17 @@ def open_bus(spec: BusSpec, bitrate: int | None = None, receive_own_messages: bo
         return can.Bus(**kwargs)
     except (can.CanError, OSError, ValueError) as error:
         raise BusConfigError(f"bus {spec}: cannot open: {error}") from None
+
+
+def filter_to_ids(bus: can.BusABC, ids) -> list[dict] | None:
+    """Let through only these standard ids, where the interface filters in the kernel (socketcan:
+    CAN_RAW_FILTER, so frames for others never wake this process); returns the filters installed,
+    or None where filtering would be python-can's, per frame in this process, which costs more than
+    counting what comes. Frames that get through unexpectedly are still the side's to count."""
+    from can.interfaces.socketcan import SocketcanBus
+
+    if not isinstance(bus, SocketcanBus):
+        return None
+    filters = [{"can_id": cob, "can_mask": 0x7FF, "extended": False} for cob in sorted(ids)]
+    bus.set_filters(filters)
+    return filters

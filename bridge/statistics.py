@@ -18,10 +18,17 @@ class BusTraffic:
 
     def __init__(self) -> None:
         self.frames = self.bits = 0
+        self.received = 0  # of the frames, those received (own echoes included)
 
     def count(self, dlc: int) -> None:
+        """A frame sent."""
         self.frames += 1
         self.bits += _FRAME_BITS[dlc]
+
+    def count_received(self, dlc: int) -> None:
+        self.frames += 1
+        self.bits += _FRAME_BITS[dlc]
+        self.received += 1
 
     def uncount(self, dlc: int) -> None:
         """A frame counted on receipt that was this side's own coming back: not traffic twice."""

@@ -18,10 +18,12 @@ class WireCounters:
     malformed: int = 0  # right id and length, content refused (bad NMT command, SDO garbage, ...)
     unsupported_frame: int = 0  # extended id, remote, error or CAN FD frame
     own_echo: int = 0
+    forged_own_id: int = 0  # on an id only this side sends, not its own echo: another sender or a forger
 
     @property
     def ignored(self) -> int:
-        return self.unknown_id + self.unexpected_node + self.wrong_length + self.malformed + self.unsupported_frame
+        return (self.unknown_id + self.unexpected_node + self.wrong_length + self.malformed + self.unsupported_frame
+                + self.forged_own_id)
 
     def as_dict(self) -> dict[str, int]:
         return asdict(self)

@@ -38,6 +38,14 @@ class JointDrive:
                                   "0x6072, of rated torque (a target torque 0x6071 is INTEGER16)")
     direction: Annotated[Literal[1, -1], Meta(description="+1, or -1 when the drive counts against the joint's "
                                                           "positive sense")] = 1
+    # what the master accepts from the drive's TPDOs (bridge.cia402.plausibility); a value outside
+    # stops the run. The defaults are far from anything the paper's runs reach (|q| <= 2.2 rad,
+    # |qdot| <= 2.2 rad/s, a position step off velocity x period by <= 0.16 rad with its noise)
+    position_min_rad: _bounded(float, -1e6, 1e6, "rad", "master: a position actual below this stops the run") = -6.283185307179586
+    position_max_rad: _bounded(float, -1e6, 1e6, "rad", "master: a position actual above this stops the run") = 6.283185307179586
+    max_velocity_rad_s: _bounded(float, 1e-6, 1e6, "rad/s", "master: a velocity actual beyond +- this stops the run") = 50.0
+    position_jump_margin_rad: _bounded(float, 1e-9, 1e6, "rad", "master: a position step off the mean velocity "
+                                       "x period by more than this stops the run") = 1.0
 
     @property
     def rated_joint_torque_nm(self) -> float:
@@ -94,6 +102,9 @@ def _joints(entries: Sequence[tuple[str, SpecReader]]) -> tuple[JointDrive, ...]
         joint = entry.convert(JointDrive, name=name)
         if joint.node_id in seen:
             raise SpecError(f"{entry.key}.node_id", f"node id {joint.node_id} is already joint {seen[joint.node_id]!r}")
+        if joint.position_min_rad >= joint.position_max_rad:
+            raise SpecError(f"{entry.key}.position_max_rad", f"must exceed position_min_rad ({joint.position_min_rad}), "
+                                                            f"got {joint.position_max_rad}")
         seen[joint.node_id] = name
         joints.append(joint)
     return tuple(joints)

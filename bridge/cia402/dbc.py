@@ -64,7 +64,8 @@ def _pdo_message(pdo_map, drive: JointDrive, kind: str, number: int) -> Message:
 
 
 def database_for(config: Cia402Config, actuation: str = "immediate") -> Database:
-    messages = [Message(cob_ids.SYNC_ID, "SYNC", 0, [], comment="CANopen SYNC, no counter", senders=["master"])]
+    messages = [Message(cob_ids.SYNC_ID, "SYNC", 1, [_signal("sync_counter", 0, 8, False)],
+                        comment="CANopen SYNC with its counter (0x1019 = 240: 1..240)", senders=["master"])]
     for drive in config.joints:
         n, name = drive.node_id, drive.name
         node = canopen.LocalNode(n, canopen.import_od(str(config.eds_path), n))

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 
 import can
@@ -30,13 +31,15 @@ import numpy as np
 from canopen.network import MessageListener
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
+from bridge.bus import filter_to_ids
 from bridge.busload import CycleLoad, check_bus_load, cycle_load
 from bridge.cia402 import cob_ids
 from bridge.cia402 import profile as cia402
 from bridge.cia402.codec import Cia402Codec
 from bridge.cia402.config import Cia402Config as DriveConfig
-from bridge.cia402.cyclic import CyclicExchange
+from bridge.cia402.cyclic import ECHOES_KEPT, CyclicExchange, sync_frames
 from bridge.cia402.pdo import PdoLayout, cycle_frame_lengths
+from bridge.cia402.plausibility import Plausibility
 from bridge.cia402.startup import Cia402Startup
 from bridge.cia402.watchdogs import Watchdogs
 from bridge.protocols import DriveSetupError
@@ -81,8 +84,11 @@ class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
         self._reported_operational = [False] * self.n_joints  # since the NMT start of this run
         for j, node in enumerate(self.nodes):
             node.nmt.add_heartbeat_callback(lambda state, j=j: self._on_heartbeat(j, state))
-        self._sync_msg = can.Message(arbitration_id=cob_ids.SYNC_ID, is_extended_id=False)
-        self._sync_msg.data = b""  # bytes, not the bytearray Message makes: cheaper to copy on `virtual`
+        self._sync_msgs = sync_frames()
+        self._plausibility = Plausibility(config.joints, period_s)
+        # a pause of this thread longer than this could alone make a live drive's heartbeat look lost
+        self._hb_slack_s = (config.timing.heartbeat_timeout_ms - config.timing.heartbeat_producer_ms) / 1e3
+        self.kernel_filters = None  # the ids the bus lets through, where it filters in the kernel (socketcan)
         self._rpdo_msgs = [can.Message(arbitration_id=node.id + cob_ids.RPDO_BASE[1], data=bytes(4),
                                        is_extended_id=False) for node in self.nodes]
         self._started = False
@@ -98,6 +104,13 @@ class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
         # periods whose TPDOs had a drive's "internal limit active" (statusword bit 11): the torque
         # commanded the period before was clamped to the drive's max torque
         self.clamped_commands = 0
+        # every frame received is counted once: handled here, or ignored (self.wire), or rejected:
+        # it stopped the run (a second TPDO in a period, a SYNC or command not this master's)
+        self.frames_handled = dict.fromkeys(("tpdo", "sync", "heartbeat", "emcy"), 0)
+        self.rejected_frames = dict.fromkeys(("extra_tpdo", "foreign_sync", "foreign_command"), 0)
+        self.implausible_periods = 0  # periods whose TPDO values failed bridge.cia402.plausibility
+        self.master_stalls = 0  # heartbeat checks after this thread had not run for longer than their slack
+        self._plausibility.reset()
         self._cyclic_start = time.monotonic()
         self._tpdo_seen: dict[int, float] = {}  # real time: cob_id -> when it last came (monotonic)
         self._statusword = [0] * self.n_joints
@@ -126,6 +139,7 @@ class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
                 node.nmt.state = "PRE-OPERATIONAL"
             for j, node in enumerate(self.nodes):
                 self._configure(j, node, t0)
+                self._configure_sync_counter(node)
             self._reported_operational = [False] * self.n_joints
             for node in self.nodes:
                 node.nmt.state = "OPERATIONAL"
@@ -139,18 +153,17 @@ class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
         finally:
             notifier.stop(2.0)
         self._build_tables()
+        self.kernel_filters = filter_to_ids(self.bus, self._wanted_ids)
         self._stopped = False
         self._started = True
         self._cyclic_start = time.monotonic()
-        self._hb_reference = time.time()
-        self._hb_checked = 0.0
+        self._hb_reference = self._hb_checked = time.time()
         if self.mode == "realtime":
             # the first TPDOs get half a second (the SYNC task and the drives start up)
             first = time.monotonic() + max(0.0, 0.5 - self.config.timing.tpdo_missing_periods * self.period_s)
             self._tpdo_seen = dict.fromkeys(self._expected, first)
             freeze_collector()
-            self.network.sync.start(self.period_s)  # canopen -> bus.send_periodic (BCM on socketcan)
-            self._sync_task = self.network.sync
+            self._start_sync_task()
 
     def _build_tables(self) -> None:
         """The hot path's layouts, from the PDO maps canopen configured."""
@@ -176,6 +189,12 @@ class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
                                   | {cob_ids.SDO_RX_BASE + node.id for node in self.nodes})
         self._node_ids = {node.id for node in self.nodes}
         self._expected = frozenset(self._tpdo_table)
+        self._unechoed = {cob: deque(maxlen=ECHOES_KEPT) for cob in self._own_ids}  # data of the last frames sent
+        self._answered = dict.fromkeys(self._expected, 0)  # real time: TPDOs per cob_id since the first SYNC
+        self._rpdo_lengths = {layout.cob_id: layout.length for layout, _, _ in self._rpdo_layouts}
+        # what this master takes (its own ids too: what comes on them is an echo or forged)
+        self._wanted_ids = (self._own_ids | self._expected | self._heartbeat_ids | self._emcy_ids
+                            | {cob_ids.SDO_TX_BASE + node.id for node in self.nodes})
 
     # --- the cycle ------------------------------------------------------------------------------
     def _t(self) -> float:
@@ -185,9 +204,7 @@ class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
         if self._stopped:
             raise SafeStop("the bus master is stopped (start() first)")
         if self.mode == "lockstep":
-            sync_time = time.time()
-            self._send(self._sync_msg)
-            self.times.sync.append(sync_time)
+            self._lockstep_sync()
             self._collect_lockstep()
         else:
             self._collect_realtime()
@@ -218,6 +235,7 @@ class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
         except can.CanError as error:
             raise SafeStop(f"t = {self._t():.6f} s: cannot send on {self.bus_name}: {error}") from None
         self.traffic.count(msg.dlc)
+        self._unechoed[msg.arbitration_id].append(msg.data)
 
     # --- safe state and the end ------------------------------------------------------------------
     def _send_safe_rpdos(self) -> None:
@@ -243,7 +261,7 @@ class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
         self._stopped = True
         self._send_safe_rpdos()
         if self._sync_task is not None:
-            self.network.sync.stop()
+            self._sync_task.stop()
             self._sync_task = None
             release_collector()
 
@@ -272,5 +290,12 @@ class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
     # --- report ---------------------------------------------------------------------------------
     def report(self) -> dict:
         """Bus load, ignored frames and timing of the run so far (bridge.statistics)."""
-        return bus_report(self.bus_name, self.mode, self.actuation, self._k, self.period_s, self.cycle_load,
-                          self.traffic, self.wire, self.times, time.monotonic() - self._cyclic_start)
+        report = bus_report(self.bus_name, self.mode, self.actuation, self._k, self.period_s, self.cycle_load,
+                            self.traffic, self.wire, self.times, time.monotonic() - self._cyclic_start)
+        report["frames_received"] = {"total": self.traffic.received, "handled": dict(self.frames_handled),
+                                     "ignored": self.wire.ignored, "own_echo": self.wire.own_echo,
+                                     "rejected": dict(self.rejected_frames)}
+        report["implausible_periods"] = self.implausible_periods
+        report["master_stalls"] = self.master_stalls
+        report["kernel_filters"] = self.kernel_filters
+        return report

@@ -82,7 +82,7 @@ def mapped_length(od, objects) -> int:
 
 
 def cycle_frame_lengths(config, od=None) -> list[int]:
-    """Data lengths of one CST cycle: SYNC (0 bytes), then per joint its TPDOs and RPDOs as the
+    """Data lengths of one CST cycle: SYNC (1 byte: its counter), then per joint its TPDOs and RPDOs as the
     master maps them (profile.TPDO_LAYOUT, RPDO_LAYOUT), sized from the object dictionary (the
     configured EDS's by default)."""
     import canopen
@@ -93,4 +93,4 @@ def cycle_frame_lengths(config, od=None) -> list[int]:
         od = canopen.import_od(str(config.eds_path), config.joints[0].node_id)
     per_joint = [mapped_length(od, objects) for layout in (profile.TPDO_LAYOUT, profile.RPDO_LAYOUT)
                  for objects in layout.values()]
-    return [0] + per_joint * len(config.joints)
+    return [1] + per_joint * len(config.joints)

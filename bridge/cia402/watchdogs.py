@@ -1,6 +1,7 @@
 """The master's watchdogs: each period's statuswords (a fault, or a drive out of operation
-enabled, stops the run with the EMCY that came), the heartbeats (lost, or reporting a state other
-than OPERATIONAL), and the texts that name what is missing.
+enabled, stops the run with the EMCY that came) and values (bridge.cia402.plausibility), the
+heartbeats (lost, or reporting a state other than OPERATIONAL), and the texts that name what is
+missing.
 
 A part of Cia402Master (bridge.cia402.master): its state is the master's."""
 
@@ -39,13 +40,27 @@ class Watchdogs:
                            f"(statusword 0x{statusword:04X})")
         if limited:
             self.clamped_commands += 1
+        implausible = self._plausibility.check(self._k, self._counts, self._units)
+        if implausible is not None:
+            j, text = implausible
+            self.implausible_periods += 1
+            raise SafeStop(f"t = {t:.6f} s: {self._who(j)} TPDOs not plausible: {text} (a forged or corrupted frame?)")
         self._check_heartbeats(t)
 
     def _check_heartbeats(self, t: float) -> None:
         now, timeout = time.time(), self.config.timing.heartbeat_timeout_ms / 1e3
-        if now - self._hb_checked < 0.002:
+        since = now - self._hb_checked
+        if since < 0.002:
             return  # heartbeats come every tens of ms: a check per 2 ms of wall clock is plenty
         self._hb_checked = now
+        if since > self._hb_slack_s:
+            # this thread did not run for longer than a live drive's heartbeat may be late (the process
+            # was descheduled: a loaded machine, or in-process drives' producer threads stalled with
+            # it): the silence since is not the drive's. The window restarts; a drive really gone is
+            # found one timeout later.
+            self._hb_reference = now
+            self.master_stalls += 1
+            return
         for j, node in enumerate(self.nodes):
             last = max(node.nmt.timestamp or 0.0, self._hb_reference)
             if now - last > timeout:

@@ -24,10 +24,10 @@ def test_frame_bits_are_the_worst_case_of_can_facts():
 def test_two_joints_at_1_khz_fit_1_mbit(config, paper):
     with InProcessBus(paper, config) as setup:
         load = setup.master.cycle_load
-    # SYNC + 2 x (TPDO1 8 bytes + TPDO2 4 bytes + RPDO1 4 bytes) per 1 ms
+    # SYNC (1 byte: its counter) + 2 x (TPDO1 8 bytes + TPDO2 4 bytes + RPDO1 4 bytes) per 1 ms
     assert load.frames_per_cycle == 7 and load.frames_per_s == 7000
-    assert load.bits_per_cycle == 55 + 2 * (135 + 95 + 95)
-    assert load.percent == pytest.approx(70.5)
+    assert load.bits_per_cycle == 65 + 2 * (135 + 95 + 95)
+    assert load.percent == pytest.approx(71.5)
 
 
 def test_a_load_the_bitrate_cannot_carry_is_refused(config, paper):
@@ -35,11 +35,11 @@ def test_a_load_the_bitrate_cannot_carry_is_refused(config, paper):
     with pytest.raises(BusLoadError) as error:
         Cia402Master(None, slow, paper.period_s)
     message = str(error.value)
-    assert message.startswith(f"{config.path}: 7 frames per 1 ms period need 705 bits (worst-case bit stuffing), "
-                              "141 % of 500 kbit/s, over the 100 % allowed")
-    assert "use a period of at least 1.410 ms" in message
+    assert message.startswith(f"{config.path}: 7 frames per 1 ms period need 715 bits (worst-case bit stuffing), "
+                              "143 % of 500 kbit/s, over the 100 % allowed")
+    assert "use a period of at least 1.430 ms" in message
     three = dataclasses.replace(config, joints=config.joints + (dataclasses.replace(config.joints[0], node_id=3),))
-    with pytest.raises(BusLoadError, match="10 frames per 1 ms period need 1030 bits"):
+    with pytest.raises(BusLoadError, match="10 frames per 1 ms period need 1040 bits"):
         Cia402Master(None, three, paper.period_s)
     Cia402Master(None, three, 0.002)  # at 2 ms it fits
 
@@ -53,4 +53,4 @@ def test_a_run_reports_the_load_it_put_on_the_bus(config, paper):
     # 7 frames per period, plus the drives' heartbeats (2 x 10/s of wall clock, a few here)
     assert measured["per"] == "simulated second"
     assert 7000 <= measured["frames_per_s"] < 7000 * 1.02
-    assert 70.5 <= measured["percent_worst_case"] < 72
+    assert 71.5 <= measured["percent_worst_case"] < 73

@@ -71,7 +71,7 @@ def test_drive_and_control_run_the_scenario_as_the_direct_loop(bus, tmp_path, ca
     assert bus_report["periods"] == 300 and bus_report["mode"] == "lockstep"
     assert (tmp_path / "can.log").stat().st_size > 0
     assert (tmp_path / "run" / "trace.rrd").stat().st_size > 10_000  # the Rerun trace, by default
-    assert "bus load: configured 7000 frames/s = 70.5 %" in out
+    assert "bus load: configured 7000 frames/s = 71.5 %" in out
     drive_summary = json.loads(next(line for line in out.splitlines() if line.startswith('{"syncs"')))
     assert drive_summary["syncs"] == 300 and drive_summary["faults"] == []
 
@@ -118,7 +118,7 @@ def test_a_bus_load_the_bitrate_cannot_carry_exits_2(bus, tmp_path, capsys):
         'eds = "../', f'eds = "{DEFAULT_DRIVE_CONFIG.parent.parent}/'))
     args = parse("control", "--bus", bus, "--drives", str(slow), str(SCENARIOS / "paper.toml"))
     assert dispatch(args) == EXIT_BAD_INPUT
-    assert "282 % of 250 kbit/s, over the 100 % allowed" in capsys.readouterr().err
+    assert "286 % of 250 kbit/s, over the 100 % allowed" in capsys.readouterr().err
 
 
 def test_no_drives_exits_1(bus, capsys):

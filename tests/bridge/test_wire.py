@@ -10,22 +10,24 @@ from bridge.bus import open_bus
 from bridge.inprocess import InProcessBus
 from tests.bridge.conftest import assert_traces_identical, run
 
-# (frame, how the master counts it, how the drives count it); nodes 1 and 2 are configured
+# (frame, how the master counts it, how the drives count it); nodes 1 and 2 are configured. On the
+# master's own ids (NMT, SYNC, RPDO, SDO request) frames it did not send are forged_own_id; these
+# are ones no drive acts on (wrong length, no write), so the run goes on
 GARBAGE = [
     (dict(arbitration_id=0x181, data=b"\x01\x02\x03"), "wrong_length", "own_echo"),  # short TPDO1 of node 1
     (dict(arbitration_id=0x7E0, data=bytes(8)), "unknown_id", "unknown_id"),  # no CANopen service
     (dict(arbitration_id=0x185, data=bytes(8)), "unexpected_node", "unexpected_node"),  # TPDO1 of node 5
     (dict(arbitration_id=0x709, data=b"\x05"), "unexpected_node", "unexpected_node"),  # heartbeat of node 9
     (dict(arbitration_id=0x081, data=b"\x10\x81"), "wrong_length", "own_echo"),  # 2-byte EMCY "from" node 1
-    (dict(arbitration_id=0x601, data=b"\x40\x00"), "own_echo", "wrong_length"),  # 2-byte SDO request
+    (dict(arbitration_id=0x601, data=b"\x40\x00"), "forged_own_id", "wrong_length"),  # 2-byte SDO request
     # a bad SDO command specifier: canopen's SDO server answers with an abort (0x582), which the
     # master, having asked nothing, ignores as well
-    (dict(arbitration_id=0x602, data=b"\xe0" + bytes(7)), ("own_echo", "unknown_id"), None),
-    (dict(arbitration_id=0x000, data=b"\x01"), "own_echo", "wrong_length"),  # 1-byte NMT
-    (dict(arbitration_id=0x000, data=b"\x07\x01"), "own_echo", "malformed"),  # no such NMT command
-    (dict(arbitration_id=0x000, data=b"\x01\x09"), "own_echo", None),  # NMT start of another node
-    (dict(arbitration_id=0x080, data=b"\x01\x02\x03"), "own_echo", "wrong_length"),  # 3-byte SYNC
-    (dict(arbitration_id=0x201, data=bytes(7)), "own_echo", "wrong_length"),  # 7-byte RPDO1 of node 1
+    (dict(arbitration_id=0x602, data=b"\xe0" + bytes(7)), ("forged_own_id", "unknown_id"), None),
+    (dict(arbitration_id=0x000, data=b"\x01"), "forged_own_id", "wrong_length"),  # 1-byte NMT
+    (dict(arbitration_id=0x000, data=b"\x07\x01"), "forged_own_id", "malformed"),  # no such NMT command
+    (dict(arbitration_id=0x000, data=b"\x01\x09"), "forged_own_id", None),  # NMT start of another node
+    (dict(arbitration_id=0x080, data=b"\x01\x02\x03"), "forged_own_id", "wrong_length"),  # 3-byte SYNC
+    (dict(arbitration_id=0x201, data=bytes(7)), "forged_own_id", "wrong_length"),  # 7-byte RPDO1 of node 1
     (dict(arbitration_id=0x205, data=bytes(4)), "unexpected_node", "unexpected_node"),  # RPDO1 of node 5
     (dict(arbitration_id=0x181, data=bytes(8), is_extended_id=True), "unsupported_frame", "unsupported_frame"),
     (dict(arbitration_id=0x182, is_remote_frame=True, dlc=8), "unsupported_frame", "unsupported_frame"),
@@ -35,7 +37,7 @@ GARBAGE = [
 
 def expected_counts(column: int) -> dict[str, int]:
     counts = dict.fromkeys(("unknown_id", "unexpected_node", "wrong_length", "malformed", "unsupported_frame",
-                            "own_echo"), 0)
+                            "own_echo", "forged_own_id"), 0)
     for entry in GARBAGE:
         kinds = entry[column]
         for kind in (kinds,) if isinstance(kinds, str) else kinds or ():
