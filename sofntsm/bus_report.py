@@ -12,6 +12,16 @@ def format_report(report: dict) -> str:
                  f"per {m['per']} = {m['percent_worst_case']:.1f} %")
     ignored = {k: v for k, v in report["ignored_frames"].items() if v}
     lines.append(f"  ignored frames: {ignored or 'none'}")
+    received = report.get("frames_received")
+    if received:
+        rejected = {k: v for k, v in received["rejected"].items() if v}
+        lines.append(f"  frames received: {received['total']}, handled {received['handled']}"
+                     + (f", rejected (stopped the run) {rejected}" if rejected else ""))
+    drives = report.get("drives")
+    if isinstance(drives, dict) and "wire" in drives:
+        wire = {k: v for k, v in drives["wire"].items() if v}
+        lines.append(f"  drives: {drives.get('syncs', '?')} SYNCs, {len(drives.get('faults', []))} faults, "
+                     f"ignored frames: {wire or 'none'}")
     timing = report["timing"]
     for name, stats in timing.items():
         if isinstance(stats, dict) and stats:

@@ -3,6 +3,7 @@ and the run folder (metrics.json, trace.csv) written whole or not at all."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -97,18 +98,27 @@ def run_on_bus(scenario: Scenario, controller_name: str, drive_config=None, mode
 
     with InProcessBus(scenario, drive_config, mode, can_log, spec=spec) as setup:
         run = run_with_hardware(scenario, controller_name, setup.master, on_step)
-        add_bus_results(run, setup.master, mode)
+        add_bus_results(run, setup.master, mode, setup.drives)
     return run
 
 
-def add_bus_results(run: CompletedRun, master, mode: str) -> None:
-    """What a bus run adds to its run: the master's report and, in real time, the timing series and
-    a deadline-miss event per late period."""
+def add_bus_results(run: CompletedRun, master, mode: str, drives=None) -> None:
+    """What a bus run adds to its run: the master's report (bus.json's top level, as the master saw
+    the bus), with the virtual drives' report as its "drives" section where they ran in this process
+    (what the drives counted: frames, clamps, faults), and, in real time, the timing series and a
+    deadline-miss event per late period."""
     run.bus_report = master.report()
+    if drives is not None:
+        run.bus_report["drives"] = _plain(drives.report)
     if mode == "realtime":
         run.wall_series = timing_series(master.times)
         run.result.events.extend(deadline_miss_events(master.times, run.result.trace["t"]))
         run.result.events.sort(key=lambda event: event.t_s)
+
+
+def _plain(report):
+    """A protocol's drive report (a dataclass, bridge.protocols.VirtualDrives.report) as JSON data."""
+    return dataclasses.asdict(report) if dataclasses.is_dataclass(report) else report
 
 
 def deadline_miss_events(times, t_s: np.ndarray) -> list[Event]:
