@@ -282,3 +282,39 @@ def test_a_stall_of_the_whole_process_is_not_taken_for_a_lost_heartbeat(paper, c
         stalls = setup.master.master_stalls
     assert result.safe_stop is None, result.safe_stop
     assert stalls >= 1
+
+
+class FilterRecorder:
+    """Stands in for a socketcan bus (bridge.bus.filter_to_ids installs kernel filters only there):
+    records the filters set, passes everything else to the bus it wraps."""
+
+    def __init__(self, bus):
+        self._bus, self.filters = bus, None
+
+    def set_filters(self, filters=None):
+        self.filters = filters
+
+    def __getattr__(self, name):
+        return getattr(self._bus, name)
+
+
+def test_on_socketcan_the_master_filters_to_the_ids_it_uses(paper, config, monkeypatch):
+    """Its own ids (to count what others send on them), the drives' TPDOs, heartbeats, EMCYs and SDO
+    responses of nodes 1 and 2: nothing else wakes it. On other buses no filters (python-can would
+    filter in Python, per frame)."""
+    import can.interfaces.socketcan
+
+    scenario = paper.with_duration(0.05)
+    with InProcessBus(scenario, config) as plain:
+        run(scenario, plain.master)
+        assert plain.master.report()["kernel_filters"] is None
+    monkeypatch.setattr(can.interfaces.socketcan, "SocketcanBus", FilterRecorder)
+    buses = []
+    with InProcessBus(scenario, config, wrap_master_bus=lambda bus: buses.append(FilterRecorder(bus)) or buses[0]) as setup:
+        result = run(scenario, setup.master)
+        report = setup.master.report()
+    ids = {0x000, 0x080, 0x201, 0x202, 0x601, 0x602, 0x181, 0x182, 0x281, 0x282, 0x701, 0x702, 0x081, 0x082,
+           0x581, 0x582}
+    assert result.safe_stop is None
+    assert buses[0].filters == [{"can_id": cob, "can_mask": 0x7FF, "extended": False} for cob in sorted(ids)]
+    assert report["kernel_filters"] == buses[0].filters
