@@ -12,7 +12,11 @@ missing past their timeout, a heartbeat is lost or reports a state other than OP
 reports a fault or leaves operation enabled, or the torque is not finite (it never reaches the
 wire). run_loop then calls stop(): zero torque and "disable operation" to every drive.
 
-Unexpected frames are counted (bridge.wire) and ignored.
+Forged or corrupted frames (CAN has no authentication) stop the run rather than feed it: TPDO
+values a joint cannot have (bridge.cia402.plausibility), a second TPDO of a joint in a period, a
+SYNC, RPDO or SDO write this master did not send (cyclic: its SYNCs carry the 0x1019 counter).
+Other unexpected frames are counted (bridge.wire) and ignored; every frame received is counted
+once (report()["frames_received"]). On socketcan the kernel lets through only the ids it uses.
 
 In parts, one job each: start-up and enable (startup), the cyclic exchange in lockstep and in real
 time (cyclic), the watchdogs (watchdogs), the report (bridge.statistics); this module holds the

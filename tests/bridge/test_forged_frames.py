@@ -275,8 +275,9 @@ def test_a_stall_of_the_whole_process_is_not_taken_for_a_lost_heartbeat(paper, c
         def on_step(k):
             if k == 300:
                 pid = os.getpid()
-                subprocess.Popen(["sh", "-c", f"kill -STOP {pid}; sleep 0.45; kill -CONT {pid}"])
-                time.sleep(0.2)  # stopped meanwhile
+                stopper = subprocess.Popen(["sh", "-c", f"kill -STOP {pid}; sleep 0.45; kill -CONT {pid}"])
+                time.sleep(0.4)  # stopped meanwhile: back with the sleep over, as the producers are
+                stopper.wait(10)  # (on a slow machine the stop may come later: within this period still)
 
         result = run(scenario, setup.master, on_step=on_step)
         stalls = setup.master.master_stalls
