@@ -20,7 +20,7 @@ MODEL_SOURCES = ["core.c", "two_link_arm.c"]
 # linked into the binary (and named in FMI 3's buildDescription.xml): the C math library, for sin,
 # sincos and fmax; Windows' C runtime has them built in
 LINK_LIBRARIES = ["m"]
-MODEL_HEADERS = ["model.h", "variables.def"]
+MODEL_HEADERS = ["model.h", "model_config.h", "variables.def"]
 FMI_HEADERS = {
     3: ["fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"],
     2: ["fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"],

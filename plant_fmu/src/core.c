@@ -11,9 +11,11 @@
 const VariableInfo variable_info[N_VARIABLES] = {
 #define FLOAT64(name, causality, start, unit, description) {#name, TYPE_FLOAT64, CAUSALITY_##causality, start},
 #define BOOLEAN(name, causality, start, description) {#name, TYPE_BOOLEAN, CAUSALITY_##causality, start},
+#define UINT64(name, causality, start, description) {#name, TYPE_UINT64, CAUSALITY_##causality, start},
 #include "variables.def"
 #undef FLOAT64
 #undef BOOLEAN
+#undef UINT64
 };
 
 static const char *mode_name[] = {"instantiated", "initialization mode", "step mode", "terminated"};
@@ -33,8 +35,8 @@ void core_log(const ModelInstance *comp, Status status, const char *category, co
     comp->log(comp, status, category, message);
 }
 
-ModelInstance *core_instantiate(const char *instance_name, LogFunction log, void *environment,
-                                bool logging_on) {
+ModelInstance *core_instantiate(const char *instance_name, const char *resource_dir, LogFunction log,
+                                void *environment, bool logging_on) {
     ModelInstance *comp = calloc(1, sizeof *comp);
     if (!comp) return NULL;
     const char *name = instance_name ? instance_name : MODEL_IDENTIFIER_STRING;
@@ -47,12 +49,18 @@ ModelInstance *core_instantiate(const char *instance_name, LogFunction log, void
     comp->log = log;
     comp->environment = environment;
     comp->logging_on = logging_on;
+    if (!model_load(comp, resource_dir)) {
+        free(comp->instance_name);
+        free(comp);
+        return NULL;
+    }
     core_reset(comp);
     return comp;
 }
 
 void core_free(ModelInstance *comp) {
     if (!comp) return;
+    model_unload(comp);
     free(comp->instance_name);
     free(comp);
 }
@@ -97,9 +105,10 @@ Status core_exit_initialization(ModelInstance *comp) {
 }
 
 static bool vr_valid(const ModelInstance *comp, unsigned int vr, VariableType type) {
+    static const char *type_name[] = {"Float64", "Boolean", "UInt64"};
     if (vr >= N_VARIABLES || variable_info[vr].type != type) {
         core_log(comp, STATUS_ERROR, "logStatusError", "unknown value reference %u for a %s variable", vr,
-                 type == TYPE_FLOAT64 ? "Float64" : "Boolean");
+                 type_name[type]);
         return false;
     }
     return true;
@@ -128,6 +137,13 @@ Status core_set(ModelInstance *comp, VariableType type, const unsigned int vr[],
         if (!vr_valid(comp, vr[i], type)) return STATUS_ERROR;
         const VariableInfo *info = &variable_info[vr[i]];
         switch (info->causality) {
+        case CAUSALITY_structuralParameter:
+            if (comp->data.mode != MODE_INSTANTIATED) {
+                core_log(comp, STATUS_ERROR, "logStatusError",
+                         "structural parameter %s can only be set before initialization", info->name);
+                return STATUS_ERROR;
+            }
+            break;
         case CAUSALITY_parameter:
             if (comp->data.mode != MODE_INSTANTIATED && comp->data.mode != MODE_INITIALIZATION) {
                 core_log(comp, STATUS_ERROR, "logStatusError",
@@ -150,7 +166,7 @@ Status core_set(ModelInstance *comp, VariableType type, const unsigned int vr[],
             core_log(comp, STATUS_ERROR, "logStatusError", "%s must be finite, got %g", info->name, in[i]);
             return STATUS_ERROR;
         }
-        const char *problem = model_check((ValueReference)vr[i], in[i]);
+        const char *problem = model_check(comp, (ValueReference)vr[i], in[i]);
         if (problem) {
             core_log(comp, STATUS_ERROR, "logStatusError", "%s %s, got %g", info->name, problem, in[i]);
             return STATUS_ERROR;

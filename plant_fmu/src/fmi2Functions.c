@@ -1,5 +1,6 @@
 /* FMI 2.0 co-simulation glue: maps the FMI 2 API onto core.c. Model independent.
  * Model exchange is not offered; its functions exist (importers resolve every symbol) and report an error. */
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -20,6 +21,31 @@ static fmi2Status unsupported(fmi2Component c, const char *function) {
     return fmi2Error;
 }
 
+/* The native path of a file: URI (fmuResourceLocation), percent-decoded; NULL if it is none. */
+static char *path_of_file_uri(const char *uri) {
+    if (!uri || strncmp(uri, "file:", 5) != 0) return NULL;
+    const char *p = uri + 5;
+    if (strncmp(p, "//localhost/", 12) == 0) p += 11;
+    else if (strncmp(p, "///", 3) == 0) p += 2;
+#ifdef _WIN32
+    if (p[0] == '/' && p[1] && p[2] == ':') p++; /* file:///C:/... */
+#endif
+    char *path = malloc(strlen(p) + 1);
+    if (!path) return NULL;
+    char *out = path;
+    for (; *p; p++) {
+        unsigned int byte;
+        if (p[0] == '%' && p[1] && p[2] && sscanf(p + 1, "%2x", &byte) == 1) {
+            *out++ = (char)byte;
+            p += 2;
+        } else {
+            *out++ = *p;
+        }
+    }
+    *out = '\0';
+    return path;
+}
+
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
@@ -34,7 +60,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
-    (void)fmuResourceLocation; (void)visible;
+    (void)visible;
     if (!functions) return NULL;
     const char *problem = NULL;
     if (fmuType != fmi2CoSimulation) problem = "only co-simulation is supported";
@@ -49,7 +75,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     fmi2CallbackFunctions *copy = malloc(sizeof *copy);
     if (!copy) return NULL;
     memcpy(copy, functions, sizeof *copy);
-    ModelInstance *comp = core_instantiate(instanceName, log_fmi2, copy, loggingOn);
+    char *resource_dir = path_of_file_uri(fmuResourceLocation);
+    ModelInstance *comp = core_instantiate(instanceName, resource_dir, log_fmi2, copy, loggingOn);
+    free(resource_dir);
     if (!comp) free(copy);
     return comp;
 }

@@ -44,7 +44,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3InstanceEnvironment instanceEnvironment,
                                          fmi3LogMessageCallback logMessage,
                                          fmi3IntermediateUpdateCallback intermediateUpdate) {
-    (void)resourcePath; (void)visible; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
+    (void)visible; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
     (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
     if (!instantiationToken || strcmp(instantiationToken, INSTANTIATION_TOKEN) != 0) {
         if (logMessage)
@@ -61,7 +61,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     if (!env) return NULL;
     env->log_message = logMessage;
     env->environment = instanceEnvironment;
-    ModelInstance *comp = core_instantiate(instanceName, log_fmi3, env, loggingOn);
+    ModelInstance *comp = core_instantiate(instanceName, resourcePath, log_fmi3, env, loggingOn);
     if (!comp) free(env);
     return comp;
 }
@@ -121,19 +121,76 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
     return fmi3OK;
 }
 
-/* Float64 and Boolean are the only variable types of this FMU. */
+/* An array variable's values have consecutive value references inside the FMU, from the array's own
+ * on (model_array_size): a call naming arrays is one on those scalars, so core.c sees scalars only.
+ * Returns the scalar references (buffer, or allocated when more are needed: free it if != buffer), or
+ * NULL with an error logged. */
+#define EXPANDED_ON_STACK 64
+static unsigned int *expand_arrays(ModelInstance *comp, const char *function, const fmi3ValueReference vr[],
+                                   size_t nvr, size_t n_values, unsigned int buffer[EXPANDED_ON_STACK]) {
+    size_t count = 0;
+    for (size_t i = 0; i < nvr; i++) count += model_array_size(comp, vr[i]);
+    if (count != n_values) {
+        core_log(comp, STATUS_ERROR, "logStatusError", "%s: the %zu value references hold %zu values, not %zu",
+                 function, nvr, count, n_values);
+        return NULL;
+    }
+    unsigned int *scalars = count <= EXPANDED_ON_STACK ? buffer : malloc(count * sizeof *scalars);
+    if (!scalars) return NULL;
+    size_t k = 0;
+    for (size_t i = 0; i < nvr; i++)
+        for (size_t e = 0, size = model_array_size(comp, vr[i]); e < size; e++) scalars[k++] = vr[i] + (unsigned)e;
+    return scalars;
+}
+
+/* Get or set n_values doubles of the variables (scalars or arrays) valueReferences names. */
+static fmi3Status float64_values(fmi3Instance instance, const char *function, VariableType type,
+                                 const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                                 double values[], size_t nValues, bool set) {
+    if (!core_allowed(COMP, function, ANY_MODE)) return fmi3Error;
+    unsigned int buffer[EXPANDED_ON_STACK];
+    unsigned int *scalars = expand_arrays(COMP, function, valueReferences, nValueReferences, nValues, buffer);
+    if (!scalars) return fmi3Error;
+    const Status status = set ? core_set(COMP, type, scalars, nValues, values)
+                              : core_get(COMP, type, scalars, nValues, values);
+    if (scalars != buffer) free(scalars);
+    return (fmi3Status)status;
+}
+
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                           fmi3Float64 values[], size_t nValues) {
-    if (!core_allowed(COMP, "fmi3GetFloat64", ANY_MODE)) return fmi3Error;
-    if (nValues != nValueReferences) return unsupported(instance, "fmi3GetFloat64 of array variables");
-    return (fmi3Status)core_get(COMP, TYPE_FLOAT64, valueReferences, nValueReferences, values);
+    return float64_values(instance, "fmi3GetFloat64", TYPE_FLOAT64, valueReferences, nValueReferences, values,
+                          nValues, false);
 }
 
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                           const fmi3Float64 values[], size_t nValues) {
-    if (!core_allowed(COMP, "fmi3SetFloat64", ANY_MODE)) return fmi3Error;
-    if (nValues != nValueReferences) return unsupported(instance, "fmi3SetFloat64 of array variables");
-    return (fmi3Status)core_set(COMP, TYPE_FLOAT64, valueReferences, nValueReferences, values);
+    return float64_values(instance, "fmi3SetFloat64", TYPE_FLOAT64, valueReferences, nValueReferences,
+                          (double *)values, nValues, true); /* core_set only reads them */
+}
+
+/* UInt64: structural parameters, scalars (a UInt64 beyond 2^53 is refused by no model: none is that big) */
+fmi3Status fmi3GetUInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                         fmi3UInt64 values[], size_t nValues) {
+    if (!core_allowed(COMP, "fmi3GetUInt64", ANY_MODE)) return fmi3Error;
+    if (nValues != nValueReferences) return unsupported(instance, "fmi3GetUInt64 of array variables");
+    for (size_t i = 0; i < nValueReferences; i++) {
+        double value;
+        if (core_get(COMP, TYPE_UINT64, &valueReferences[i], 1, &value) != STATUS_OK) return fmi3Error;
+        values[i] = (fmi3UInt64)value;
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetUInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                         const fmi3UInt64 values[], size_t nValues) {
+    if (!core_allowed(COMP, "fmi3SetUInt64", ANY_MODE)) return fmi3Error;
+    if (nValues != nValueReferences) return unsupported(instance, "fmi3SetUInt64 of array variables");
+    for (size_t i = 0; i < nValueReferences; i++) {
+        const double value = (double)values[i];
+        if (core_set(COMP, TYPE_UINT64, &valueReferences[i], 1, &value) != STATUS_OK) return fmi3Error;
+    }
+    return fmi3OK;
 }
 
 fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
@@ -159,7 +216,7 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
     return fmi3OK;
 }
 
-/* Variable types this FMU does not have: any value reference is unknown. */
+/* Variable types no model of this core has: any value reference is unknown. */
 #define NO_VARIABLES_OF_TYPE(Type, ValueType, Const)                                                           \
     fmi3Status fmi3##Type(fmi3Instance instance, const fmi3ValueReference valueReferences[],                  \
                           size_t nValueReferences, Const ValueType values[], size_t nValues) {                 \
@@ -175,7 +232,6 @@ NO_VARIABLES_OF_TYPE(GetUInt16, fmi3UInt16, )
 NO_VARIABLES_OF_TYPE(GetInt32, fmi3Int32, )
 NO_VARIABLES_OF_TYPE(GetUInt32, fmi3UInt32, )
 NO_VARIABLES_OF_TYPE(GetInt64, fmi3Int64, )
-NO_VARIABLES_OF_TYPE(GetUInt64, fmi3UInt64, )
 NO_VARIABLES_OF_TYPE(GetString, fmi3String, )
 NO_VARIABLES_OF_TYPE(SetFloat32, fmi3Float32, const)
 NO_VARIABLES_OF_TYPE(SetInt8, fmi3Int8, const)
@@ -185,7 +241,6 @@ NO_VARIABLES_OF_TYPE(SetUInt16, fmi3UInt16, const)
 NO_VARIABLES_OF_TYPE(SetInt32, fmi3Int32, const)
 NO_VARIABLES_OF_TYPE(SetUInt32, fmi3UInt32, const)
 NO_VARIABLES_OF_TYPE(SetInt64, fmi3Int64, const)
-NO_VARIABLES_OF_TYPE(SetUInt64, fmi3UInt64, const)
 NO_VARIABLES_OF_TYPE(SetString, fmi3String, const)
 #undef NO_VARIABLES_OF_TYPE
 

@@ -1,16 +1,14 @@
 /* The model-independent core of the FMU: the instance, its variables and the calls the FMI 2 and
- * FMI 3 glue make. The physics (the model_* functions at the end) lives in two_link_arm.c. */
+ * FMI 3 glue make. The physics (the model_* functions at the end) lives in the model's C file
+ * (two_link_arm.c; urdf_arm.c of plant_fmu/urdf), its sizes in model_config.h beside it. */
 #ifndef MODEL_H
 #define MODEL_H
 
 #include <stdbool.h>
 #include <stddef.h>
 
+#include "model_config.h" /* MODEL_IDENTIFIER_STRING, N_STATES, N_TIME_TERMS of the model */
 #include "model_token.h" /* INSTANTIATION_TOKEN, written by the build from variables.def */
-
-#define MODEL_IDENTIFIER_STRING "TwoLinkArm"
-#define N_STATES 4     /* q1, q2, qdot1, qdot2 */
-#define N_TIME_TERMS 2 /* terms of the right-hand side that depend on time alone: tau_d1, tau_d2 */
 /* A communication step that would need more RK4 sub-steps than this (step size / max_step) is refused
  * with an error: it bounds the time one doStep can take (about 0.5 s on the development machine). */
 #define MAX_SUBSTEPS_PER_STEP 1000000.0
@@ -18,14 +16,19 @@
 typedef enum {
 #define FLOAT64(name, causality, start, unit, description) VR_##name,
 #define BOOLEAN(name, causality, start, description) VR_##name,
+#define UINT64(name, causality, start, description) VR_##name,
 #include "variables.def"
 #undef FLOAT64
 #undef BOOLEAN
+#undef UINT64
     N_VARIABLES
 } ValueReference;
 
-typedef enum { TYPE_FLOAT64, TYPE_BOOLEAN } VariableType;
-typedef enum { CAUSALITY_independent, CAUSALITY_parameter, CAUSALITY_input, CAUSALITY_output } Causality;
+/* UInt64: structural parameters (FMI 3 array sizes), held as doubles like every value */
+typedef enum { TYPE_FLOAT64, TYPE_BOOLEAN, TYPE_UINT64 } VariableType;
+typedef enum {
+    CAUSALITY_independent, CAUSALITY_structuralParameter, CAUSALITY_parameter, CAUSALITY_input, CAUSALITY_output
+} Causality;
 
 typedef struct {
     const char *name;
@@ -58,6 +61,7 @@ typedef struct ModelInstance {
     ModelData data;
     char *instance_name;
     LogFunction log; /* set by the FMI glue */
+    void *model;     /* the model's constant data, from its resources (model_load); NULL if it has none */
     void *environment; /* the importer's callbacks (FMI 2) or instance environment (FMI 3) */
     bool logging_on;
 } ModelInstance;
@@ -65,8 +69,9 @@ typedef struct ModelInstance {
 #define V(name) (comp->data.value[VR_##name])
 
 /* core.c */
-ModelInstance *core_instantiate(const char *instance_name, LogFunction log, void *environment,
-                                bool logging_on);
+/* resource_dir: the FMU's resources folder as a native path (NULL: unknown) */
+ModelInstance *core_instantiate(const char *instance_name, const char *resource_dir, LogFunction log,
+                                void *environment, bool logging_on);
 void core_free(ModelInstance *comp);
 void core_reset(ModelInstance *comp);
 void core_log(const ModelInstance *comp, Status status, const char *category, const char *format, ...);
@@ -91,8 +96,13 @@ Status core_serialize_state(ModelInstance *comp, const char *function, const voi
 Status core_deserialize_state(ModelInstance *comp, const char *function, const void *in, size_t size,
                               void **state);
 
-/* two_link_arm.c: the physics */
-const char *model_check(ValueReference vr, double value); /* NULL if the value is admissible */
+/* the model's C file: the physics */
+/* Reads the model's constant data into comp->model (false, with an error logged: no instance) */
+bool model_load(ModelInstance *comp, const char *resource_dir);
+void model_unload(ModelInstance *comp);
+/* Values an FMI 3 array variable holds (consecutive value references from vr on); 1 for a scalar */
+size_t model_array_size(const ModelInstance *comp, unsigned int vr);
+const char *model_check(const ModelInstance *comp, ValueReference vr, double value); /* NULL if admissible */
 void model_initialize(ModelInstance *comp);                /* state and outputs from parameters */
 /* The right-hand side is split so the integrator evaluates the time-only terms once per distinct time
  * (RK4's two midpoint stages share one, and a sub-step's last stage is the next one's first). */

@@ -10,7 +10,21 @@
 _Static_assert(VR_d1_phase4 == VR_d1_amp1 + 3 * N_SINUSOIDS - 1, "joint 1 sinusoids must be consecutive");
 _Static_assert(VR_d2_phase4 == VR_d2_amp1 + 3 * N_SINUSOIDS - 1, "joint 2 sinusoids must be consecutive");
 
-const char *model_check(ValueReference vr, double value) {
+/* No constant data beyond the parameters, no arrays. */
+bool model_load(ModelInstance *comp, const char *resource_dir) {
+    (void)comp; (void)resource_dir;
+    return true;
+}
+
+void model_unload(ModelInstance *comp) { (void)comp; }
+
+size_t model_array_size(const ModelInstance *comp, unsigned int vr) {
+    (void)comp; (void)vr;
+    return 1;
+}
+
+const char *model_check(const ModelInstance *comp, ValueReference vr, double value) {
+    (void)comp;
     switch (vr) {
     case VR_m1: case VR_m2: case VR_m2_load: case VR_l1: case VR_l2: case VR_max_step:
         return value > 0.0 ? NULL : "must be > 0";
