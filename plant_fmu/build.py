@@ -1,5 +1,6 @@
 """Build the TwoLinkArm FMU (FMI 3.0 or 2.0 co-simulation) from the C sources with FMPy's CMake
-build support, and rebuild it only when what goes into it has changed."""
+build support, and rebuild it only when what goes into it has changed. compile_fmu and
+archive_matches do the same for any FMU's files (plant_fmu.urdf builds its FMUs with them)."""
 
 from __future__ import annotations
 
@@ -61,22 +62,27 @@ def fmu_contents(fmi_version: int = 3) -> dict[str, bytes]:
     return files
 
 
-def binary_path_in_fmu(fmi_version: int) -> str:
+def binary_path_in_fmu(fmi_version: int, model_identifier: str = md.MODEL_IDENTIFIER) -> str:
     platform = fmpy.platform_tuple if fmi_version == 3 else fmpy.platform
-    return f"binaries/{platform}/{md.MODEL_IDENTIFIER}{fmpy.sharedLibraryExtension}"
+    return f"binaries/{platform}/{model_identifier}{fmpy.sharedLibraryExtension}"
+
+
+def archive_matches(fmu_path: Path, files: dict[str, bytes], binary: str) -> bool:
+    """True when the FMU at fmu_path holds exactly these files and the binary (a path inside it)."""
+    try:
+        with zipfile.ZipFile(fmu_path) as archive:
+            names = set(archive.namelist())
+            if binary not in names:
+                return False
+            return all(name in names and archive.read(name) == content for name, content in files.items())
+    except (OSError, zipfile.BadZipFile):
+        return False
 
 
 def is_up_to_date(fmu_path: Path, fmi_version: int = 3) -> bool:
     """True when the FMU at fmu_path holds exactly today's sources and a binary for this platform."""
-    try:
-        with zipfile.ZipFile(fmu_path) as archive:
-            names = set(archive.namelist())
-            if binary_path_in_fmu(fmi_version) not in names:
-                return False
-            return all(name in names and archive.read(name) == content
-                       for name, content in fmu_contents(fmi_version).items())
-    except (OSError, zipfile.BadZipFile):
-        return False
+    _check_version(fmi_version)
+    return archive_matches(fmu_path, fmu_contents(fmi_version), binary_path_in_fmu(fmi_version))
 
 
 def build_fmu(fmi_version: int = 3, output: Path | None = None, force: bool = False) -> Path:
@@ -87,9 +93,17 @@ def build_fmu(fmi_version: int = 3, output: Path | None = None, force: bool = Fa
     output = Path(output) if output else default_fmu_path(fmi_version)
     if not force and is_up_to_date(output, fmi_version):
         return output
+    return compile_fmu(fmu_contents(fmi_version), output)
+
+
+def compile_fmu(files: dict[str, bytes], output: Path) -> Path:
+    """Compile the sources among files (paths inside the FMU) into the FMU at output, with them.
+
+    The archive is written to a temporary file and moved into place, so a failed build leaves any
+    previous FMU untouched."""
     if shutil.which("cmake") is None:
         raise FmuBuildError("cmake is not installed: building the FMU needs cmake and a C compiler")
-    files = fmu_contents(fmi_version)
+    output = Path(output)
     with tempfile.TemporaryDirectory(prefix="sofntsm-fmu-") as tmp:
         unzipdir, build_dir = Path(tmp) / "fmu", Path(tmp) / "build"
         for name, content in files.items():
