@@ -20,17 +20,6 @@ SHARED_BUS_HELP = ("INTERFACE:CHANNEL, the python-can bus shared with the other 
                    "(private network namespace only), virtual:NAME (within one process only)")
 
 
-def _fmu_build(args: argparse.Namespace) -> int:
-    from plant_fmu.build import FmuBuildError, build_fmu
-
-    try:
-        path = build_fmu(args.fmi, args.output, force=args.force)
-    except FmuBuildError as error:
-        return fail("fmu build", str(error), EXIT_FAILURE)
-    print(path)
-    return EXIT_OK
-
-
 def _report(args: argparse.Namespace) -> int:
     from sofntsm.report import RunFolderError, write_report
 
@@ -78,6 +67,7 @@ def _output_options(parser: argparse.ArgumentParser, default_out: str) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     from controller.registry import CONTROLLERS
+    from sofntsm import fmu_commands
     from sofntsm.bus_commands import control_command, drive_command
     from sofntsm.run_commands import compare_command, run_command
     from sofntsm.study import cli as study_cli
@@ -128,12 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--out", type=Path, help="where to write (default: RUN_DIR/report)")
     report.set_defaults(handler=_report)
 
-    fmu = commands.add_parser("fmu", help="the plant FMU").add_subparsers(dest="fmu_command", required=True)
-    build = fmu.add_parser("build", help="build the two-link arm FMU from its C sources (if they changed)")
-    build.add_argument("--fmi", type=int, choices=(3, 2), default=3, help="FMI version (default 3)")
-    build.add_argument("-o", "--output", type=Path, help="FMU file to write (default: the user cache)")
-    build.add_argument("--force", action="store_true", help="rebuild even if the FMU is up to date")
-    build.set_defaults(handler=_fmu_build)
+    fmu_commands.register(commands)
     return parser
 
 
