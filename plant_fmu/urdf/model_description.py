@@ -22,11 +22,11 @@ def _attrs(**values: object) -> str:
     return " ".join(f"{key}={quoteattr(str(value))}" for key, value in values.items() if value is not None)
 
 
-def _unit(row: Row, arm: Arm, joint: int | None) -> str:
-    """A row's unit; an array's (joint None) only where all the arm's joints share it."""
+def _unit(row: Row, arm: Arm, fmi_version: int) -> str:
+    """A row's unit; an FMI 3 array's only where all the arm's joints share it."""
     if row.unit not in _JOINT_UNITS[False]:
         return row.unit
-    joints = arm.joints if joint is None else (arm.joints[joint - 1],)
+    joints = arm.joints if fmi_version == 3 and row.array is not None else (arm.joints[row.joint - 1],)
     units = {_JOINT_UNITS[j.prismatic][row.unit] for j in joints}
     return units.pop() if len(units) == 1 else ""
 
@@ -71,8 +71,7 @@ def _common_attrs(row: Row, arm: Arm, fmi_version: int) -> str:
 
 
 def _shared_sections(rows: list[Row], arm: Arm, fmi_version: int) -> str:
-    joint_of = (lambda r: None) if fmi_version == 3 else (lambda r: r.joint)
-    names = sorted({u for r in rows if (u := _unit(r, arm, joint_of(r)))})
+    names = sorted({u for r in rows if (u := _unit(r, arm, fmi_version))})
     units = "\n".join(f"    <Unit {_attrs(name=u)}>\n      <BaseUnit {_attrs(**UNITS[u])}/>\n    </Unit>" for u in names)
     categories = "\n".join(f"    <Category {_attrs(name=n, description=d)}/>" for n, d in LOG_CATEGORIES.items())
     return f"""  <UnitDefinitions>
@@ -93,7 +92,7 @@ def fmi3_model_description(arm: Arm, token: str) -> str:
     n_joints = next(r for r in rows if r.name == "n_joints")
     elements = []
     for row in rows:
-        attrs = _common_attrs(row, arm, 3) + " " + _attrs(start=_start(row, arm, 3), unit=_unit(row, arm, None) or None)
+        attrs = _common_attrs(row, arm, 3) + " " + _attrs(start=_start(row, arm, 3), unit=_unit(row, arm, 3) or None)
         if row.array is not None:
             elements.append(f'    <{row.type} {attrs}>\n      <Dimension valueReference="{n_joints.value_reference}"/>'
                             f"\n    </{row.type}>")
@@ -140,7 +139,7 @@ def fmi2_model_description(arm: Arm, token: str, source_files: list[str]) -> str
     elements = []
     for row in rows:
         element = "Real" if row.type == "Float64" else "Boolean"
-        type_attrs = _attrs(start=_start(row, arm, 2), unit=_unit(row, arm, row.joint) or None)
+        type_attrs = _attrs(start=_start(row, arm, 2), unit=_unit(row, arm, 2) or None)
         elements.append(f"    <ScalarVariable {_common_attrs(row, arm, 2)}>\n      <{element} {type_attrs}/>\n"
                         "    </ScalarVariable>")
     index = {r.name: i for i, r in enumerate(rows, start=1)}  # FMI 2 refers to variables by 1-based index
