@@ -179,7 +179,7 @@ def read_urdf(path: str | Path) -> Arm:
                     raise UrdfError(f"{where}: <mimic> joints are not supported")
                 axis = _floats(joint.find("axis"), "xyz", 3, "1 0 0", f"{where} <axis>")
                 if np.linalg.norm(axis) == 0:
-                    raise UrdfError(f"{where} <axis xyz>: must not be zero")
+                    raise UrdfError(f"{where} <axis> xyz: must not be zero")
                 limit, dynamics = joint.find("limit"), joint.find("dynamics")
                 fields = dict(name=name, prismatic=kind == "prismatic", rotation=rotation_j, origin=origin_j,
                               axis=axis / np.linalg.norm(axis), armature=armature.get(name, 0.0),
