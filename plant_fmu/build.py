@@ -26,6 +26,8 @@ FMI_HEADERS = {
     3: ["fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"],
     2: ["fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"],
 }
+# the FMI glue of each version (model independent): its sources and its own header
+FMI_GLUE = {3: ["fmi3Functions.c", "fmi3ModelExchange.c", "fmi3_glue.h"], 2: ["fmi2Functions.c"]}
 _FMPY_C_CODE = Path(fmpy.__file__).parent / "c-code"  # the standard FMI headers and FMPy's CMakeLists
 
 
@@ -46,14 +48,14 @@ def _check_version(fmi_version: int) -> None:
 def fmu_contents(fmi_version: int = 3) -> dict[str, bytes]:
     """Everything in the FMU but its binary, by path inside the archive."""
     _check_version(fmi_version)
-    glue = f"fmi{fmi_version}Functions.c"
-    model_files = {name: (SOURCE_DIR / name).read_bytes() for name in MODEL_SOURCES + MODEL_HEADERS + [glue]}
+    glue = FMI_GLUE[fmi_version]
+    model_files = {name: (SOURCE_DIR / name).read_bytes() for name in MODEL_SOURCES + MODEL_HEADERS + glue}
     token = md.instantiation_token(model_files)
     files = {f"sources/{name}": content for name, content in model_files.items()}
     files["sources/model_token.h"] = f'#define INSTANTIATION_TOKEN "{token}"\n'.encode()
     for header in FMI_HEADERS[fmi_version]:
         files[f"sources/{header}"] = (_FMPY_C_CODE / header).read_bytes()
-    compiled = MODEL_SOURCES + [glue]
+    compiled = MODEL_SOURCES + [name for name in glue if name.endswith(".c")]
     if fmi_version == 3:
         files["modelDescription.xml"] = md.fmi3_model_description(token).encode()
         files["sources/buildDescription.xml"] = md.fmi3_build_description(compiled, LINK_LIBRARIES).encode()

@@ -18,7 +18,8 @@ const VariableInfo variable_info[N_VARIABLES] = {
 #undef UINT64
 };
 
-static const char *mode_name[] = {"instantiated", "initialization mode", "step mode", "terminated"};
+static const char *mode_name[] = {"instantiated", "initialization mode", "step mode", "terminated", "event mode",
+                                  "continuous-time mode"};
 
 /* Two times closer than this are the same instant: communication points are computed by importers
  * as t0 + k*h and carry rounding error far below it. */
@@ -255,6 +256,68 @@ Status core_do_step(ModelInstance *comp, double current_time, double step_size) 
     model_update_outputs(comp, t_end);
     comp->data.outputs_stale = false;
     return STATUS_OK;
+}
+
+size_t core_state_count(const ModelInstance *comp) {
+    size_t index[N_STATES];
+    return model_continuous_states(comp, index);
+}
+
+void core_set_time(ModelInstance *comp, double t) {
+    V(time) = t;
+    comp->data.outputs_stale = true;
+}
+
+/* Copies between the importer's state vector x (n values) and data.x, in either direction. */
+static Status map_states(ModelInstance *comp, const char *what, double x[], size_t n, bool to_model) {
+    size_t index[N_STATES];
+    const size_t count = model_continuous_states(comp, index);
+    if (n != count) {
+        core_log(comp, STATUS_ERROR, "logStatusError", "%s: %zu continuous states given, the model has %zu", what, n,
+                 count);
+        return STATUS_ERROR;
+    }
+    for (size_t k = 0; k < n; k++) {
+        if (to_model) comp->data.x[index[k]] = x[k];
+        else x[k] = comp->data.x[index[k]];
+    }
+    return STATUS_OK;
+}
+
+Status core_set_states(ModelInstance *comp, const double x[], size_t n) {
+    for (size_t k = 0; k < n; k++) {
+        if (!isfinite(x[k])) {
+            core_log(comp, STATUS_ERROR, "logStatusError", "continuous state %zu must be finite, got %g", k, x[k]);
+            return STATUS_ERROR;
+        }
+    }
+    comp->data.outputs_stale = true;
+    return map_states(comp, "setting the continuous states", (double *)x, n, true); /* only read */
+}
+
+Status core_get_states(ModelInstance *comp, double x[], size_t n) {
+    return map_states(comp, "getting the continuous states", x, n, false);
+}
+
+Status core_get_derivatives(ModelInstance *comp, double dx[], size_t n) {
+    double terms[N_TIME_TERMS], all[N_STATES];
+    size_t index[N_STATES];
+    const size_t count = model_continuous_states(comp, index);
+    if (n != count) {
+        core_log(comp, STATUS_ERROR, "logStatusError", "derivatives of %zu states asked, the model has %zu", n, count);
+        return STATUS_ERROR;
+    }
+    model_time_terms(comp, V(time), terms);
+    model_derivatives(comp, terms, comp->data.x, all);
+    for (size_t k = 0; k < n; k++) dx[k] = all[index[k]];
+    return STATUS_OK;
+}
+
+double core_update_discrete_states(ModelInstance *comp) {
+    const double t = V(time);
+    while (model_next_event(comp, t) <= t + same_instant_tolerance(t)) model_handle_event(comp, t);
+    comp->data.outputs_stale = true;
+    return model_next_event(comp, t);
 }
 
 /* A state written over *state when given one, else newly allocated. */

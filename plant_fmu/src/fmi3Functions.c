@@ -1,11 +1,12 @@
-/* FMI 3.0 co-simulation glue: maps the FMI 3 API onto core.c. Model independent.
- * Model exchange and scheduled execution are not offered; their functions exist (importers resolve
- * every symbol) and report an error. */
+/* FMI 3.0 glue: maps the FMI 3 API onto core.c. Model independent. Co-simulation here, model
+ * exchange in fmi3ModelExchange.c. Scheduled execution is not offered; its functions exist (importers
+ * resolve every symbol) and report an error. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi3Functions.h"
+#include "fmi3_glue.h"
 #include "model.h"
 
 #define COMP ((ModelInstance *)instance)
@@ -20,7 +21,7 @@ static void log_fmi3(const ModelInstance *comp, Status status, const char *categ
     if (env->log_message) env->log_message(env->environment, (fmi3Status)status, category, message);
 }
 
-static fmi3Status unsupported(fmi3Instance instance, const char *function) {
+fmi3Status fmi3_unsupported(fmi3Instance instance, const char *function) {
     core_log(COMP, STATUS_ERROR, "logStatusError", "%s is not supported by this FMU", function);
     return fmi3Error;
 }
@@ -46,15 +47,21 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3IntermediateUpdateCallback intermediateUpdate) {
     (void)visible; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
     (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
+    if (eventModeUsed) {
+        if (logMessage)
+            logMessage(instanceEnvironment, fmi3Error, "logStatusError", "event mode is not supported");
+        return NULL;
+    }
+    return fmi3_instantiate(instanceName, instantiationToken, resourcePath, loggingOn, instanceEnvironment, logMessage);
+}
+
+ModelInstance *fmi3_instantiate(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
+                                fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
+                                fmi3LogMessageCallback logMessage) {
     if (!instantiationToken || strcmp(instantiationToken, INSTANTIATION_TOKEN) != 0) {
         if (logMessage)
             logMessage(instanceEnvironment, fmi3Error, "logStatusError",
                        "instantiation token does not match this binary (" INSTANTIATION_TOKEN ")");
-        return NULL;
-    }
-    if (eventModeUsed) {
-        if (logMessage)
-            logMessage(instanceEnvironment, fmi3Error, "logStatusError", "event mode is not supported");
         return NULL;
     }
     Fmi3Environment *env = malloc(sizeof *env);
@@ -64,15 +71,6 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     ModelInstance *comp = core_instantiate(instanceName, resourcePath, log_fmi3, env, loggingOn);
     if (!comp) free(env);
     return comp;
-}
-
-fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
-                                          fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
-                                          fmi3InstanceEnvironment instanceEnvironment,
-                                          fmi3LogMessageCallback logMessage) {
-    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
-    if (logMessage) logMessage(instanceEnvironment, fmi3Error, "logStatusError", "model exchange is not supported");
-    return NULL;
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
@@ -104,13 +102,13 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
     if (!core_allowed(COMP, "fmi3ExitInitializationMode", IN(MODE_INITIALIZATION))) return fmi3Error;
-    return (fmi3Status)core_exit_initialization(COMP);
+    const Status status = core_exit_initialization(COMP);
+    if (COMP->model_exchange) COMP->data.mode = MODE_EVENT; /* model exchange goes on in event mode */
+    return (fmi3Status)status;
 }
 
-fmi3Status fmi3EnterEventMode(fmi3Instance instance) { return unsupported(instance, "fmi3EnterEventMode"); }
-
 fmi3Status fmi3Terminate(fmi3Instance instance) {
-    if (!core_allowed(COMP, "fmi3Terminate", IN(MODE_STEP))) return fmi3Error;
+    if (!core_allowed(COMP, "fmi3Terminate", IN(MODE_STEP) | IN(MODE_EVENT) | IN(MODE_CONTINUOUS_TIME))) return fmi3Error;
     COMP->data.mode = MODE_TERMINATED;
     return fmi3OK;
 }
@@ -173,7 +171,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
 fmi3Status fmi3GetUInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                          fmi3UInt64 values[], size_t nValues) {
     if (!core_allowed(COMP, "fmi3GetUInt64", ANY_MODE)) return fmi3Error;
-    if (nValues != nValueReferences) return unsupported(instance, "fmi3GetUInt64 of array variables");
+    if (nValues != nValueReferences) return fmi3_unsupported(instance, "fmi3GetUInt64 of array variables");
     for (size_t i = 0; i < nValueReferences; i++) {
         double value;
         if (core_get(COMP, TYPE_UINT64, &valueReferences[i], 1, &value) != STATUS_OK) return fmi3Error;
@@ -185,7 +183,7 @@ fmi3Status fmi3GetUInt64(fmi3Instance instance, const fmi3ValueReference valueRe
 fmi3Status fmi3SetUInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                          const fmi3UInt64 values[], size_t nValues) {
     if (!core_allowed(COMP, "fmi3SetUInt64", ANY_MODE)) return fmi3Error;
-    if (nValues != nValueReferences) return unsupported(instance, "fmi3SetUInt64 of array variables");
+    if (nValues != nValueReferences) return fmi3_unsupported(instance, "fmi3SetUInt64 of array variables");
     for (size_t i = 0; i < nValueReferences; i++) {
         const double value = (double)values[i];
         if (core_set(COMP, TYPE_UINT64, &valueReferences[i], 1, &value) != STATUS_OK) return fmi3Error;
@@ -196,7 +194,7 @@ fmi3Status fmi3SetUInt64(fmi3Instance instance, const fmi3ValueReference valueRe
 fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                           fmi3Boolean values[], size_t nValues) {
     if (!core_allowed(COMP, "fmi3GetBoolean", ANY_MODE)) return fmi3Error;
-    if (nValues != nValueReferences) return unsupported(instance, "fmi3GetBoolean of array variables");
+    if (nValues != nValueReferences) return fmi3_unsupported(instance, "fmi3GetBoolean of array variables");
     for (size_t i = 0; i < nValueReferences; i++) {
         double value;
         if (core_get(COMP, TYPE_BOOLEAN, &valueReferences[i], 1, &value) != STATUS_OK) return fmi3Error;
@@ -208,7 +206,7 @@ fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
 fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                           const fmi3Boolean values[], size_t nValues) {
     if (!core_allowed(COMP, "fmi3SetBoolean", ANY_MODE)) return fmi3Error;
-    if (nValues != nValueReferences) return unsupported(instance, "fmi3SetBoolean of array variables");
+    if (nValues != nValueReferences) return fmi3_unsupported(instance, "fmi3SetBoolean of array variables");
     for (size_t i = 0; i < nValueReferences; i++) {
         const double value = values[i] ? 1.0 : 0.0;
         if (core_set(COMP, TYPE_BOOLEAN, &valueReferences[i], 1, &value) != STATUS_OK) return fmi3Error;
@@ -222,7 +220,7 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
                           size_t nValueReferences, Const ValueType values[], size_t nValues) {                 \
         (void)valueReferences; (void)values; (void)nValues;                                                     \
         if (nValueReferences == 0) return fmi3OK;                                                              \
-        return unsupported(instance, "fmi3" #Type " (this FMU has no such variables)");                       \
+        return fmi3_unsupported(instance, "fmi3" #Type " (this FMU has no such variables)");                       \
     }
 NO_VARIABLES_OF_TYPE(GetFloat32, fmi3Float32, )
 NO_VARIABLES_OF_TYPE(GetInt8, fmi3Int8, )
@@ -247,31 +245,31 @@ NO_VARIABLES_OF_TYPE(SetString, fmi3String, const)
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                          size_t valueSizes[], fmi3Binary values[], size_t nValues) {
     (void)valueReferences; (void)valueSizes; (void)values; (void)nValues;
-    return nValueReferences == 0 ? fmi3OK : unsupported(instance, "fmi3GetBinary (this FMU has no such variables)");
+    return nValueReferences == 0 ? fmi3OK : fmi3_unsupported(instance, "fmi3GetBinary (this FMU has no such variables)");
 }
 
 fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                          const size_t valueSizes[], const fmi3Binary values[], size_t nValues) {
     (void)valueReferences; (void)valueSizes; (void)values; (void)nValues;
-    return nValueReferences == 0 ? fmi3OK : unsupported(instance, "fmi3SetBinary (this FMU has no such variables)");
+    return nValueReferences == 0 ? fmi3OK : fmi3_unsupported(instance, "fmi3SetBinary (this FMU has no such variables)");
 }
 
 fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                         fmi3Clock values[]) {
     (void)valueReferences; (void)values;
-    return nValueReferences == 0 ? fmi3OK : unsupported(instance, "fmi3GetClock (this FMU has no clocks)");
+    return nValueReferences == 0 ? fmi3OK : fmi3_unsupported(instance, "fmi3GetClock (this FMU has no clocks)");
 }
 
 fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                         const fmi3Clock values[]) {
     (void)valueReferences; (void)values;
-    return nValueReferences == 0 ? fmi3OK : unsupported(instance, "fmi3SetClock (this FMU has no clocks)");
+    return nValueReferences == 0 ? fmi3OK : fmi3_unsupported(instance, "fmi3SetClock (this FMU has no clocks)");
 }
 
 fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
                                                size_t *nDependencies) {
     (void)valueReference; (void)nDependencies;
-    return unsupported(instance, "fmi3GetNumberOfVariableDependencies");
+    return fmi3_unsupported(instance, "fmi3GetNumberOfVariableDependencies");
 }
 
 fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
@@ -280,7 +278,7 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
                                        size_t nDependencies) {
     (void)dependent; (void)elementIndicesOfDependent; (void)independents; (void)elementIndicesOfIndependents;
     (void)dependencyKinds; (void)nDependencies;
-    return unsupported(instance, "fmi3GetVariableDependencies");
+    return fmi3_unsupported(instance, "fmi3GetVariableDependencies");
 }
 
 /* FMU state: see core.c. */
@@ -317,7 +315,7 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueRe
                                         size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
     (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
     (void)nSensitivity;
-    return unsupported(instance, "fmi3GetDirectionalDerivative");
+    return fmi3_unsupported(instance, "fmi3GetDirectionalDerivative");
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
@@ -325,130 +323,72 @@ fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueRefere
                                     size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
     (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
     (void)nSensitivity;
-    return unsupported(instance, "fmi3GetAdjointDerivative");
+    return fmi3_unsupported(instance, "fmi3GetAdjointDerivative");
 }
 
-fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) { return unsupported(instance, "fmi3EnterConfigurationMode"); }
-fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) { return unsupported(instance, "fmi3ExitConfigurationMode"); }
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) { return fmi3_unsupported(instance, "fmi3EnterConfigurationMode"); }
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) { return fmi3_unsupported(instance, "fmi3ExitConfigurationMode"); }
 
 fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                   size_t nValueReferences, fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]) {
     (void)valueReferences; (void)nValueReferences; (void)intervals; (void)qualifiers;
-    return unsupported(instance, "fmi3GetIntervalDecimal (this FMU has no clocks)");
+    return fmi3_unsupported(instance, "fmi3GetIntervalDecimal (this FMU has no clocks)");
 }
 
 fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                    size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
                                    fmi3IntervalQualifier qualifiers[]) {
     (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions; (void)qualifiers;
-    return unsupported(instance, "fmi3GetIntervalFraction (this FMU has no clocks)");
+    return fmi3_unsupported(instance, "fmi3GetIntervalFraction (this FMU has no clocks)");
 }
 
 fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                size_t nValueReferences, fmi3Float64 shifts[]) {
     (void)valueReferences; (void)nValueReferences; (void)shifts;
-    return unsupported(instance, "fmi3GetShiftDecimal (this FMU has no clocks)");
+    return fmi3_unsupported(instance, "fmi3GetShiftDecimal (this FMU has no clocks)");
 }
 
 fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                 size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
     (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions;
-    return unsupported(instance, "fmi3GetShiftFraction (this FMU has no clocks)");
+    return fmi3_unsupported(instance, "fmi3GetShiftFraction (this FMU has no clocks)");
 }
 
 fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                   size_t nValueReferences, const fmi3Float64 intervals[]) {
     (void)valueReferences; (void)nValueReferences; (void)intervals;
-    return unsupported(instance, "fmi3SetIntervalDecimal (this FMU has no clocks)");
+    return fmi3_unsupported(instance, "fmi3SetIntervalDecimal (this FMU has no clocks)");
 }
 
 fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                    size_t nValueReferences, const fmi3UInt64 counters[],
                                    const fmi3UInt64 resolutions[]) {
     (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions;
-    return unsupported(instance, "fmi3SetIntervalFraction (this FMU has no clocks)");
+    return fmi3_unsupported(instance, "fmi3SetIntervalFraction (this FMU has no clocks)");
 }
 
 fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                size_t nValueReferences, const fmi3Float64 shifts[]) {
     (void)valueReferences; (void)nValueReferences; (void)shifts;
-    return unsupported(instance, "fmi3SetShiftDecimal (this FMU has no clocks)");
+    return fmi3_unsupported(instance, "fmi3SetShiftDecimal (this FMU has no clocks)");
 }
 
 fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                 size_t nValueReferences, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
     (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions;
-    return unsupported(instance, "fmi3SetShiftFraction (this FMU has no clocks)");
+    return fmi3_unsupported(instance, "fmi3SetShiftFraction (this FMU has no clocks)");
 }
 
-fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) { return unsupported(instance, "fmi3EvaluateDiscreteStates"); }
-
-fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
-                                    fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
-                                    fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
-                                    fmi3Float64 *nextEventTime) {
-    (void)discreteStatesNeedUpdate; (void)terminateSimulation; (void)nominalsOfContinuousStatesChanged;
-    (void)valuesOfContinuousStatesChanged; (void)nextEventTimeDefined; (void)nextEventTime;
-    return unsupported(instance, "fmi3UpdateDiscreteStates");
-}
-
-/* Model exchange: not offered. */
-fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) { return unsupported(instance, "fmi3EnterContinuousTimeMode"); }
-
-fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
-                                       fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
-    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
-    return unsupported(instance, "fmi3CompletedIntegratorStep");
-}
-
-fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
-    (void)time;
-    return unsupported(instance, "fmi3SetTime");
-}
-
-fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    (void)continuousStates; (void)nContinuousStates;
-    return unsupported(instance, "fmi3SetContinuousStates");
-}
-
-fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[], size_t nContinuousStates) {
-    (void)derivatives; (void)nContinuousStates;
-    return unsupported(instance, "fmi3GetContinuousStateDerivatives");
-}
-
-fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
-    (void)eventIndicators; (void)nEventIndicators;
-    return unsupported(instance, "fmi3GetEventIndicators");
-}
-
-fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    (void)continuousStates; (void)nContinuousStates;
-    return unsupported(instance, "fmi3GetContinuousStates");
-}
-
-fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[], size_t nContinuousStates) {
-    (void)nominals; (void)nContinuousStates;
-    return unsupported(instance, "fmi3GetNominalsOfContinuousStates");
-}
-
-fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
-    (void)nEventIndicators;
-    return unsupported(instance, "fmi3GetNumberOfEventIndicators");
-}
-
-fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates) {
-    (void)nContinuousStates;
-    return unsupported(instance, "fmi3GetNumberOfContinuousStates");
-}
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) { return fmi3_unsupported(instance, "fmi3EvaluateDiscreteStates"); }
 
 /* Co-simulation */
-fmi3Status fmi3EnterStepMode(fmi3Instance instance) { return unsupported(instance, "fmi3EnterStepMode (no event mode)"); }
+fmi3Status fmi3EnterStepMode(fmi3Instance instance) { return fmi3_unsupported(instance, "fmi3EnterStepMode (no event mode)"); }
 
 fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                     size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[],
                                     size_t nValues) {
     (void)valueReferences; (void)nValueReferences; (void)orders; (void)values; (void)nValues;
-    return unsupported(instance, "fmi3GetOutputDerivatives");
+    return fmi3_unsupported(instance, "fmi3GetOutputDerivatives");
 }
 
 fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize,
@@ -467,5 +407,5 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
 fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
                                       fmi3Float64 activationTime) {
     (void)clockReference; (void)activationTime;
-    return unsupported(instance, "fmi3ActivateModelPartition");
+    return fmi3_unsupported(instance, "fmi3ActivateModelPartition");
 }

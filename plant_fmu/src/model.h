@@ -42,7 +42,10 @@ extern const VariableInfo variable_info[N_VARIABLES];
 /* Same numbering as fmi2Status and fmi3Status. */
 typedef enum { STATUS_OK, STATUS_WARNING, STATUS_DISCARD, STATUS_ERROR, STATUS_FATAL } Status;
 
-typedef enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_STEP, MODE_TERMINATED } Mode;
+/* MODE_EVENT and MODE_CONTINUOUS_TIME: FMI 3 model exchange only */
+typedef enum {
+    MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_STEP, MODE_TERMINATED, MODE_EVENT, MODE_CONTINUOUS_TIME
+} Mode;
 
 /* Everything a saved FMU state holds: plain data, so it can be copied and serialized with memcpy. */
 typedef struct {
@@ -64,6 +67,7 @@ typedef struct ModelInstance {
     void *model;     /* the model's constant data, from its resources (model_load); NULL if it has none */
     void *environment; /* the importer's callbacks (FMI 2) or instance environment (FMI 3) */
     bool logging_on;
+    bool model_exchange; /* instantiated for FMI 3 model exchange: the importer integrates */
 } ModelInstance;
 
 #define V(name) (comp->data.value[VR_##name])
@@ -81,9 +85,20 @@ Status core_get(ModelInstance *comp, VariableType type, const unsigned int vr[],
 Status core_set(ModelInstance *comp, VariableType type, const unsigned int vr[], size_t n, const double in[]);
 Status core_do_step(ModelInstance *comp, double current_time, double step_size);
 #define IN(mode) (1u << (mode))
-#define ANY_MODE (IN(MODE_INSTANTIATED) | IN(MODE_INITIALIZATION) | IN(MODE_STEP) | IN(MODE_TERMINATED))
+#define ANY_MODE (IN(MODE_INSTANTIATED) | IN(MODE_INITIALIZATION) | IN(MODE_STEP) | IN(MODE_TERMINATED) \
+                  | IN(MODE_EVENT) | IN(MODE_CONTINUOUS_TIME))
 /* Logs an error and returns false when comp is NULL or not in one of allowed_modes (a mask of IN()). */
 bool core_allowed(const ModelInstance *comp, const char *function, unsigned allowed_modes);
+
+/* Model exchange (core.c): the importer sets time and continuous state, the core answers with the
+ * derivatives and handles time events. States are numbered as model_continuous_states orders them. */
+size_t core_state_count(const ModelInstance *comp);
+void core_set_time(ModelInstance *comp, double t);
+Status core_set_states(ModelInstance *comp, const double x[], size_t n);
+Status core_get_states(ModelInstance *comp, double x[], size_t n);
+Status core_get_derivatives(ModelInstance *comp, double dx[], size_t n);
+/* Handles an event due now; the next time event, or INFINITY */
+double core_update_discrete_states(ModelInstance *comp);
 
 /* FMU states (core.c): copies of ModelData, plain data, serialized as its bytes. function names the
  * FMI call for error messages. */
@@ -102,6 +117,8 @@ bool model_load(ModelInstance *comp, const char *resource_dir);
 void model_unload(ModelInstance *comp);
 /* Values an FMI 3 array variable holds (consecutive value references from vr on); 1 for a scalar */
 size_t model_array_size(const ModelInstance *comp, unsigned int vr);
+/* The continuous states of model exchange: their count, and the index in data.x of each */
+size_t model_continuous_states(const ModelInstance *comp, size_t index[N_STATES]);
 const char *model_check(const ModelInstance *comp, ValueReference vr, double value); /* NULL if admissible */
 void model_initialize(ModelInstance *comp);                /* state and outputs from parameters */
 /* The right-hand side is split so the integrator evaluates the time-only terms once per distinct time

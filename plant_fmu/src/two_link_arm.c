@@ -23,6 +23,12 @@ size_t model_array_size(const ModelInstance *comp, unsigned int vr) {
     return 1;
 }
 
+size_t model_continuous_states(const ModelInstance *comp, size_t index[N_STATES]) {
+    (void)comp;
+    for (size_t k = 0; k < N_STATES; k++) index[k] = k; /* q1, q2, qdot1, qdot2 */
+    return N_STATES;
+}
+
 const char *model_check(const ModelInstance *comp, ValueReference vr, double value) {
     (void)comp;
     switch (vr) {

@@ -28,8 +28,8 @@ def default_urdf_fmu_path(urdf: Path, fmi_version: int = 3) -> Path:
 def urdf_fmu_contents(arm: Arm, fmi_version: int = 3) -> dict[str, bytes]:
     """Everything in the FMU of the arm but its binary, by path inside the archive."""
     base._check_version(fmi_version)
-    glue = f"fmi{fmi_version}Functions.c"
-    sources = {name: (base.SOURCE_DIR / name).read_bytes() for name in CORE_SOURCES + CORE_HEADERS + [glue]}
+    glue = base.FMI_GLUE[fmi_version]
+    sources = {name: (base.SOURCE_DIR / name).read_bytes() for name in CORE_SOURCES + CORE_HEADERS + glue}
     sources.update({name: (C_DIR / name).read_bytes() for name in MODEL_SOURCES + MODEL_HEADERS})
     sources["variables.def"] = variables_def().encode()
     arm_text = arm_file_text(arm).encode()
@@ -39,7 +39,7 @@ def urdf_fmu_contents(arm: Arm, fmi_version: int = 3) -> dict[str, bytes]:
     files[f"resources/{ARM_FILE}"] = arm_text
     for header in base.FMI_HEADERS[fmi_version]:
         files[f"sources/{header}"] = (base._FMPY_C_CODE / header).read_bytes()
-    compiled = CORE_SOURCES + MODEL_SOURCES + [glue]
+    compiled = CORE_SOURCES + MODEL_SOURCES + [name for name in glue if name.endswith(".c")]
     if fmi_version == 3:
         files["modelDescription.xml"] = fmi3_model_description(arm, token).encode()
         files["sources/buildDescription.xml"] = fmi3_build_description(compiled, base.LINK_LIBRARIES).encode()

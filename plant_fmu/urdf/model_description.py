@@ -87,12 +87,19 @@ def _description(arm: Arm) -> str:
     return f"Serial arm {arm.name!r} of {len(arm.joints)} joints from its URDF, with disturbance torques and a payload change"
 
 
+# model exchange: the continuous states are q and qdot, in that order; qdot is q's derivative, qddot qdot's
+_DERIVATIVE_OF = {"qdot": "q", "qddot": "qdot"}
+
+
 def fmi3_model_description(arm: Arm, token: str) -> str:
     rows = _visible(arm, 3)
     n_joints = next(r for r in rows if r.name == "n_joints")
+    array_vr = {r.array: r.value_reference for r in rows if r.array is not None}
     elements = []
     for row in rows:
-        attrs = _common_attrs(row, arm, 3) + " " + _attrs(start=_start(row, arm, 3), unit=_unit(row, arm, 3) or None)
+        derivative = array_vr[_DERIVATIVE_OF[row.array]] if row.array in _DERIVATIVE_OF else None
+        attrs = _common_attrs(row, arm, 3) + " " + _attrs(start=_start(row, arm, 3), unit=_unit(row, arm, 3) or None,
+                                                          derivative=derivative)
         if row.array is not None:
             elements.append(f'    <{row.type} {attrs}>\n      <Dimension valueReference="{n_joints.value_reference}"/>'
                             f"\n    </{row.type}>")
@@ -101,11 +108,14 @@ def fmi3_model_description(arm: Arm, token: str) -> str:
     outputs = [r for r in rows if r.causality == "output"]
     structure = [f'    <Output valueReference="{r.value_reference}"'
                  + (' dependencies=""' if (r.array or r.name) in _NO_FEEDTHROUGH else "") + "/>" for r in outputs]
+    structure += [f'    <ContinuousStateDerivative valueReference="{array_vr[name]}"/>' for name in _DERIVATIVE_OF]
     structure += [f'    <InitialUnknown valueReference="{r.value_reference}"/>' for r in outputs]
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription {_attrs(fmiVersion="3.0", modelName=arm.name, description=_description(arm),
                              generationTool=GENERATION_TOOL, instantiationToken=token,
                              variableNamingConvention="flat")}>
+  <ModelExchange {_attrs(modelIdentifier=MODEL_IDENTIFIER, canGetAndSetFMUState="true",
+                         canSerializeFMUState="true")}/>
   <CoSimulation {_attrs(modelIdentifier=MODEL_IDENTIFIER, canHandleVariableCommunicationStepSize="true",
                         canGetAndSetFMUState="true", canSerializeFMUState="true",
                         providesIntermediateUpdate="false", hasEventMode="false")}/>

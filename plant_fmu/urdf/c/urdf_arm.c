@@ -126,6 +126,15 @@ size_t model_array_size(const ModelInstance *comp, unsigned int vr) {
     }
 }
 
+size_t model_continuous_states(const ModelInstance *comp, size_t index[N_STATES]) {
+    const size_t n = (size_t)ARM->n;
+    for (size_t j = 0; j < n; j++) {
+        index[j] = j;                  /* q */
+        index[n + j] = MAX_JOINTS + j; /* qdot */
+    }
+    return 2 * n;
+}
+
 /* joint (0-based) of a per-joint variable whose joints' values start at first, or -1 */
 static int joint_of(ValueReference vr, ValueReference first, int stride) {
     const int k = (int)vr - (int)first;
