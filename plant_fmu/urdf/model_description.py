@@ -7,7 +7,7 @@ from xml.sax.saxutils import quoteattr
 
 from ..model_description import BASE_UNITS, GENERATION_TOOL, LOG_CATEGORIES
 from .urdf_reader import Arm
-from .variables import ARRAY_SIGNALS, ROWS, Row
+from .variables import ROWS, Row
 
 MODEL_IDENTIFIER = "UrdfArm"  # c/model_config.h: MODEL_IDENTIFIER_STRING
 DEFAULT_EXPERIMENT = 'startTime="0" stopTime="5" stepSize="0.001"'
@@ -64,8 +64,8 @@ def _name(row: Row, fmi_version: int) -> str:
 
 def _common_attrs(row: Row, arm: Arm, fmi_version: int) -> str:
     variability = "continuous" if row.causality in ("input", "output", "independent") and row.type == "Float64" else "fixed"
-    return _attrs(name=_name(row, fmi_version), valueReference=row.value_reference, description=row.description
-                  if row.array is None or fmi_version == 2 else row.description.replace(" 1", "s"),
+    return _attrs(name=_name(row, fmi_version), valueReference=row.value_reference, description=row.array_description
+                  if fmi_version == 3 and row.array is not None else row.description,
                   causality=row.causality, variability=variability,
                   initial="calculated" if row.causality == "output" else None)
 

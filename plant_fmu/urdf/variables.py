@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from .urdf_reader import MAX_JOINTS
 
 N_SINUSOIDS = 4
-ARRAY_SIGNALS = ("tau", "tau_ext", "q", "qdot", "qddot", "tau_d")
 
 
 @dataclass(frozen=True)
@@ -27,40 +26,43 @@ class Row:
     description: str
     joint: int | None = None  # 1-based, for a per-joint row
     array: str | None = None  # the FMI 3 array signal it is an element of
+    array_description: str = ""  # that array's description
 
 
 def _per_joint(name: str, causality: str, start: float, unit: str, description: str, array: str | None = None):
-    return [(name.format(j=j), causality, start, unit, description.format(j=j), j, array)
+    """One spec per joint; description says "joint {j}", which an array's says as "each joint"."""
+    whole = description.replace("joint {j}", "each joint") if array else ""
+    return [(name.format(j=j), causality, start, unit, description.format(j=j), j, array, whole)
             for j in range(1, MAX_JOINTS + 1)]
 
 
 def _rows() -> tuple[Row, ...]:
     specs = [
-        ("time", "independent", 0.0, "s", "Simulation time", None, None),
-        ("n_joints", "structuralParameter", 0.0, "", "Number of joints of the arm (fixed by its URDF)", None, None),
-        ("g", "parameter", 9.81, "m/s2", "Gravitational acceleration, along world -z of the URDF", None, None),
+        ("time", "independent", 0.0, "s", "Simulation time", None, None, ""),
+        ("n_joints", "structuralParameter", 0.0, "", "Number of joints of the arm (fixed by its URDF)", None, None, ""),
+        ("g", "parameter", 9.81, "m/s2", "Gravitational acceleration, along world -z of the URDF", None, None, ""),
         ("max_step", "parameter", 1e-4, "s", "Largest internal RK4 step; each communication step is split into "
-         "equal sub-steps no longer than this, at most 1e6 of them (a step needing more is refused)", None, None),
+         "equal sub-steps no longer than this, at most 1e6 of them (a step needing more is refused)", None, None, ""),
         ("friction_velocity", "parameter", 1e-3, "", "Velocity (rad/s, or m/s for a prismatic joint) of the "
-         "smoothed Coulomb friction: friction * tanh(qdot / friction_velocity)", None, None),
-        ("load_change", "parameter", 0.0, "", "Enable the payload change", None, None),
+         "smoothed Coulomb friction: friction * tanh(qdot / friction_velocity)", None, None, ""),
+        ("load_change", "parameter", 0.0, "", "Enable the payload change", None, None, ""),
         ("t_load", "parameter", 2.0, "s", "Time the payload is picked up; the integrator splits its step exactly "
-         "here", None, None),
-        ("payload_mass", "parameter", 0.0, "kg", "Payload mass from t_load on, a point mass at the flange", None, None),
+         "here", None, None, ""),
+        ("payload_mass", "parameter", 0.0, "kg", "Payload mass from t_load on, a point mass at the flange", None, None, ""),
         ("payload_com_x", "parameter", 0.0, "m", "Payload position in the flange frame (the last joint's child "
-         "link): x", None, None),
-        ("payload_com_y", "parameter", 0.0, "m", "Payload position in the flange frame: y", None, None),
-        ("payload_com_z", "parameter", 0.0, "m", "Payload position in the flange frame: z", None, None),
+         "link): x", None, None, ""),
+        ("payload_com_y", "parameter", 0.0, "m", "Payload position in the flange frame: y", None, None, ""),
+        ("payload_com_z", "parameter", 0.0, "m", "Payload position in the flange frame: z", None, None, ""),
     ]
     specs += _per_joint("q{j}_start", "parameter", 0.0, "position", "Initial position of joint {j}")
     specs += _per_joint("qdot{j}_start", "parameter", 0.0, "velocity", "Initial velocity of joint {j}")
     for j in range(1, MAX_JOINTS + 1):
-        specs.append((f"d{j}_offset", "parameter", 0.0, "effort", f"Disturbance on joint {j}: constant offset", j, None))
+        specs.append((f"d{j}_offset", "parameter", 0.0, "effort", f"Disturbance on joint {j}: constant offset", j, None, ""))
         for k in range(1, N_SINUSOIDS + 1):
             what = f"Disturbance on joint {j}: "
-            specs += [(f"d{j}_amp{k}", "parameter", 0.0, "effort", what + f"amplitude of sinusoid {k}", j, None),
-                      (f"d{j}_omega{k}", "parameter", 0.0, "rad/s", what + f"angular frequency of sinusoid {k}", j, None),
-                      (f"d{j}_phase{k}", "parameter", 0.0, "rad", what + f"phase of sinusoid {k}", j, None)]
+            specs += [(f"d{j}_amp{k}", "parameter", 0.0, "effort", what + f"amplitude of sinusoid {k}", j, None, ""),
+                      (f"d{j}_omega{k}", "parameter", 0.0, "rad/s", what + f"angular frequency of sinusoid {k}", j, None, ""),
+                      (f"d{j}_phase{k}", "parameter", 0.0, "rad", what + f"phase of sinusoid {k}", j, None, "")]
     specs += _per_joint("tau{j}", "input", 0.0, "effort", "Commanded torque (force) of joint {j}", "tau")
     specs += _per_joint("tau_ext{j}", "input", 0.0, "effort", "Additional external torque (force) on joint {j}",
                         "tau_ext")
@@ -69,10 +71,10 @@ def _rows() -> tuple[Row, ...]:
     specs += _per_joint("qddot{j}", "output", 0.0, "acceleration",
                         "Acceleration of joint {j} (diagnostics: a drive does not report it)", "qddot")
     specs += _per_joint("tau_d{j}", "output", 0.0, "effort", "Disturbance torque (force) applied to joint {j}", "tau_d")
-    specs.append(("payload_mass_actual", "output", 0.0, "kg", "Payload mass in effect (changes at t_load)", None, None))
+    specs.append(("payload_mass_actual", "output", 0.0, "kg", "Payload mass in effect (changes at t_load)", None, None, ""))
     types = {"n_joints": "UInt64", "load_change": "Boolean"}
-    return tuple(Row(name, vr, types.get(name, "Float64"), causality, start, unit, description, joint, array)
-                 for vr, (name, causality, start, unit, description, joint, array) in enumerate(specs))
+    return tuple(Row(name, vr, types.get(name, "Float64"), causality, start, unit, description, joint, array, whole)
+                 for vr, (name, causality, start, unit, description, joint, array, whole) in enumerate(specs))
 
 
 ROWS = _rows()

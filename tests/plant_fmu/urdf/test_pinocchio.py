@@ -35,13 +35,40 @@ def fmu_qddot(fmu, vr, n, q, qdot, tau):
     return np.array(fmu.getFloat64([vr["qddot"]], nValues=n))
 
 
-@pytest.mark.parametrize("urdf", [MIXED_ARM, SIX_JOINT_ARM], ids=lambda p: p.stem)
+def twelve_joint_urdf(folder):
+    """The longest chain the FMU takes: 12 joints, every third prismatic, axes and origins turning,
+    random masses, centres of mass and inertias (positive definite), some damping."""
+    rng = np.random.default_rng(12)
+    parts = ['<robot name="twelve">', '<link name="l0"/>']
+    for j in range(1, 13):
+        kind = "prismatic" if j % 3 == 0 else "revolute"
+        axis = " ".join(f"{x:.6f}" for x in rng.normal(size=3))
+        rpy = " ".join(f"{x:.6f}" for x in rng.uniform(-1, 1, 3))
+        a = rng.normal(size=(3, 3))
+        inertia = 0.01 * (a @ a.T + np.eye(3))
+        parts.append(f'<joint name="j{j}" type="{kind}"><parent link="l{j - 1}"/><child link="l{j}"/>'
+                     f'<origin xyz="0.1 0.02 0.05" rpy="{rpy}"/><axis xyz="{axis}"/>'
+                     f'<dynamics damping="{0.05 * (j % 2)}"/>'
+                     '<limit lower="-3" upper="3" effort="100" velocity="5"/></joint>')
+        com = " ".join(f"{x:.6f}" for x in rng.uniform(-0.05, 0.05, 3))
+        parts.append(f'<link name="l{j}"><inertial><origin xyz="{com}"/><mass value="{rng.uniform(0.5, 3):.6f}"/>'
+                     f'<inertia ixx="{inertia[0, 0]}" ixy="{inertia[0, 1]}" ixz="{inertia[0, 2]}" '
+                     f'iyy="{inertia[1, 1]}" iyz="{inertia[1, 2]}" izz="{inertia[2, 2]}"/></inertial></link>')
+    path = folder / "twelve_joints.urdf"
+    path.write_text("".join(parts) + "</robot>")
+    return path
+
+
+@pytest.mark.parametrize("urdf", [MIXED_ARM, SIX_JOINT_ARM, "twelve"], ids=lambda p: getattr(p, "stem", p))
 def test_qddot_equals_pinocchio_aba(urdf, urdf_fmu, tmp_path):
+    if urdf == "twelve":
+        urdf = twelve_joint_urdf(tmp_path)
     model = pinocchio_model(urdf)
     data = model.createData()
-    assert np.any(model.damping > 0) == (urdf == MIXED_ARM)  # the damped arm is read as damped
+    assert np.any(model.damping > 0) == (urdf != SIX_JOINT_ARM)  # the damped arms are read as damped
     rng = np.random.default_rng(13)
     with fmi3_instance(urdf_fmu(urdf), tmp_path) as (fmu, vr):
+        assert fmu.getUInt64([vr["n_joints"]]) == [model.nv]
         fmu.enterInitializationMode()
         worst = 0.0
         for _ in range(SAMPLES):
