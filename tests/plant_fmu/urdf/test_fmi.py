@@ -7,7 +7,9 @@ import sys
 
 import numpy as np
 import pytest
-from fmpy import read_model_description, simulate_fmu
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
 
 from plant_fmu.plant import PlantFmu
 from tests.plant_fmu.urdf.conftest import MIXED_ARM, SIX_JOINT_ARM
@@ -89,3 +91,22 @@ def test_fmu_state_rolls_back_across_the_load_change(version, urdf_fmu):
             if state is not saved:
                 free(state)
         free(saved)
+
+
+@pytest.mark.parametrize("version", [3, 2])
+def test_the_arm_file_is_found_in_a_folder_with_a_space_and_a_percent(version, urdf_fmu, tmp_path):
+    """FMI 2 gives the resources as a percent-encoded file: URI, FMI 3 as a path: both are read."""
+    description = read_model_description(urdf_fmu(SIX_JOINT_ARM, version))
+    unzipped = extract(urdf_fmu(SIX_JOINT_ARM, version), tmp_path / "un zipped 100%")
+    kind = FMU3Slave if version == 3 else FMU2Slave
+    fmu = kind(guid=description.guid, unzipDirectory=unzipped, modelIdentifier=description.coSimulation.modelIdentifier)
+    fmu.instantiate()
+    try:
+        vr = {v.name: v.valueReference for v in description.modelVariables}
+        if version == 3:
+            qddot = fmu.getFloat64([vr["qddot"]], 6)
+        else:
+            qddot = fmu.getReal([vr[f"qddot{j}"] for j in range(1, 7)])
+        assert np.max(np.abs(qddot)) > 1.0  # rad/s^2: the arm falls, its data were read
+    finally:
+        fmu.freeInstance()
