@@ -11,12 +11,15 @@
 const VariableInfo variable_info[N_VARIABLES] = {
 #define FLOAT64(name, causality, start, unit, description) {#name, TYPE_FLOAT64, CAUSALITY_##causality, start},
 #define BOOLEAN(name, causality, start, description) {#name, TYPE_BOOLEAN, CAUSALITY_##causality, start},
+#define UINT64(name, causality, start, description) {#name, TYPE_UINT64, CAUSALITY_##causality, start},
 #include "variables.def"
 #undef FLOAT64
 #undef BOOLEAN
+#undef UINT64
 };
 
-static const char *mode_name[] = {"instantiated", "initialization mode", "step mode", "terminated"};
+static const char *mode_name[] = {"instantiated", "initialization mode", "step mode", "terminated", "event mode",
+                                  "continuous-time mode"};
 
 /* Two times closer than this are the same instant: communication points are computed by importers
  * as t0 + k*h and carry rounding error far below it. */
@@ -33,8 +36,8 @@ void core_log(const ModelInstance *comp, Status status, const char *category, co
     comp->log(comp, status, category, message);
 }
 
-ModelInstance *core_instantiate(const char *instance_name, LogFunction log, void *environment,
-                                bool logging_on) {
+ModelInstance *core_instantiate(const char *instance_name, const char *resource_dir, LogFunction log,
+                                void *environment, bool logging_on) {
     ModelInstance *comp = calloc(1, sizeof *comp);
     if (!comp) return NULL;
     const char *name = instance_name ? instance_name : MODEL_IDENTIFIER_STRING;
@@ -47,12 +50,18 @@ ModelInstance *core_instantiate(const char *instance_name, LogFunction log, void
     comp->log = log;
     comp->environment = environment;
     comp->logging_on = logging_on;
+    if (!model_load(comp, resource_dir)) {
+        free(comp->instance_name);
+        free(comp);
+        return NULL;
+    }
     core_reset(comp);
     return comp;
 }
 
 void core_free(ModelInstance *comp) {
     if (!comp) return;
+    model_unload(comp);
     free(comp->instance_name);
     free(comp);
 }
@@ -97,9 +106,10 @@ Status core_exit_initialization(ModelInstance *comp) {
 }
 
 static bool vr_valid(const ModelInstance *comp, unsigned int vr, VariableType type) {
+    static const char *type_name[] = {"Float64", "Boolean", "UInt64"};
     if (vr >= N_VARIABLES || variable_info[vr].type != type) {
         core_log(comp, STATUS_ERROR, "logStatusError", "unknown value reference %u for a %s variable", vr,
-                 type == TYPE_FLOAT64 ? "Float64" : "Boolean");
+                 type_name[type]);
         return false;
     }
     return true;
@@ -128,6 +138,13 @@ Status core_set(ModelInstance *comp, VariableType type, const unsigned int vr[],
         if (!vr_valid(comp, vr[i], type)) return STATUS_ERROR;
         const VariableInfo *info = &variable_info[vr[i]];
         switch (info->causality) {
+        case CAUSALITY_structuralParameter:
+            if (comp->data.mode != MODE_INSTANTIATED) {
+                core_log(comp, STATUS_ERROR, "logStatusError",
+                         "structural parameter %s can only be set before initialization", info->name);
+                return STATUS_ERROR;
+            }
+            break;
         case CAUSALITY_parameter:
             if (comp->data.mode != MODE_INSTANTIATED && comp->data.mode != MODE_INITIALIZATION) {
                 core_log(comp, STATUS_ERROR, "logStatusError",
@@ -150,7 +167,7 @@ Status core_set(ModelInstance *comp, VariableType type, const unsigned int vr[],
             core_log(comp, STATUS_ERROR, "logStatusError", "%s must be finite, got %g", info->name, in[i]);
             return STATUS_ERROR;
         }
-        const char *problem = model_check((ValueReference)vr[i], in[i]);
+        const char *problem = model_check(comp, (ValueReference)vr[i], in[i]);
         if (problem) {
             core_log(comp, STATUS_ERROR, "logStatusError", "%s %s, got %g", info->name, problem, in[i]);
             return STATUS_ERROR;
@@ -239,6 +256,68 @@ Status core_do_step(ModelInstance *comp, double current_time, double step_size) 
     model_update_outputs(comp, t_end);
     comp->data.outputs_stale = false;
     return STATUS_OK;
+}
+
+size_t core_state_count(const ModelInstance *comp) {
+    size_t index[N_STATES];
+    return model_continuous_states(comp, index);
+}
+
+void core_set_time(ModelInstance *comp, double t) {
+    V(time) = t;
+    comp->data.outputs_stale = true;
+}
+
+/* Copies between the importer's state vector x (n values) and data.x, in either direction. */
+static Status map_states(ModelInstance *comp, const char *what, double x[], size_t n, bool to_model) {
+    size_t index[N_STATES];
+    const size_t count = model_continuous_states(comp, index);
+    if (n != count) {
+        core_log(comp, STATUS_ERROR, "logStatusError", "%s: %zu continuous states given, the model has %zu", what, n,
+                 count);
+        return STATUS_ERROR;
+    }
+    for (size_t k = 0; k < n; k++) {
+        if (to_model) comp->data.x[index[k]] = x[k];
+        else x[k] = comp->data.x[index[k]];
+    }
+    return STATUS_OK;
+}
+
+Status core_set_states(ModelInstance *comp, const double x[], size_t n) {
+    for (size_t k = 0; k < n; k++) {
+        if (!isfinite(x[k])) {
+            core_log(comp, STATUS_ERROR, "logStatusError", "continuous state %zu must be finite, got %g", k, x[k]);
+            return STATUS_ERROR;
+        }
+    }
+    comp->data.outputs_stale = true;
+    return map_states(comp, "setting the continuous states", (double *)x, n, true); /* only read */
+}
+
+Status core_get_states(ModelInstance *comp, double x[], size_t n) {
+    return map_states(comp, "getting the continuous states", x, n, false);
+}
+
+Status core_get_derivatives(ModelInstance *comp, double dx[], size_t n) {
+    double terms[N_TIME_TERMS], all[N_STATES];
+    size_t index[N_STATES];
+    const size_t count = model_continuous_states(comp, index);
+    if (n != count) {
+        core_log(comp, STATUS_ERROR, "logStatusError", "derivatives of %zu states asked, the model has %zu", n, count);
+        return STATUS_ERROR;
+    }
+    model_time_terms(comp, V(time), terms);
+    model_derivatives(comp, terms, comp->data.x, all);
+    for (size_t k = 0; k < n; k++) dx[k] = all[index[k]];
+    return STATUS_OK;
+}
+
+double core_update_discrete_states(ModelInstance *comp) {
+    const double t = V(time);
+    while (model_next_event(comp, t) <= t + same_instant_tolerance(t)) model_handle_event(comp, t);
+    comp->data.outputs_stale = true;
+    return model_next_event(comp, t);
 }
 
 /* A state written over *state when given one, else newly allocated. */

@@ -10,7 +10,27 @@
 _Static_assert(VR_d1_phase4 == VR_d1_amp1 + 3 * N_SINUSOIDS - 1, "joint 1 sinusoids must be consecutive");
 _Static_assert(VR_d2_phase4 == VR_d2_amp1 + 3 * N_SINUSOIDS - 1, "joint 2 sinusoids must be consecutive");
 
-const char *model_check(ValueReference vr, double value) {
+/* No constant data beyond the parameters, no arrays. */
+bool model_load(ModelInstance *comp, const char *resource_dir) {
+    (void)comp; (void)resource_dir;
+    return true;
+}
+
+void model_unload(ModelInstance *comp) { (void)comp; }
+
+size_t model_array_size(const ModelInstance *comp, unsigned int vr) {
+    (void)comp; (void)vr;
+    return 1;
+}
+
+size_t model_continuous_states(const ModelInstance *comp, size_t index[N_STATES]) {
+    (void)comp;
+    for (size_t k = 0; k < N_STATES; k++) index[k] = k; /* q1, q2, qdot1, qdot2 */
+    return N_STATES;
+}
+
+const char *model_check(const ModelInstance *comp, ValueReference vr, double value) {
+    (void)comp;
     switch (vr) {
     case VR_m1: case VR_m2: case VR_m2_load: case VR_l1: case VR_l2: case VR_max_step:
         return value > 0.0 ? NULL : "must be > 0";
