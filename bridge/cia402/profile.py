@@ -46,9 +46,18 @@ RPDO_TRANSMISSION = {"next_period": 1, "immediate": 255}
 ACTUATION_BY_RPDO_TRANSMISSION = {1: "next_period", 255: "immediate"}
 
 # --- EMCY error codes (CiA 301) ----------------------------------------------------------------
+EMCY_ERROR_RESET = 0x0000  # "error reset or no error": sent when a fault is reset
+EMCY_SOFTWARE = 0x6100  # "internal software": the plant FMU failed, or the drive software did
+EMCY_PARAMETER = 0x6320  # "parameter error": here, enabling without a usable cycle period 0x1006
 EMCY_COMMUNICATION = 0x8100  # "communication - generic": here, SYNC lost
 EMCY_RPDO_TIMEOUT = 0x8250
+ERROR_REGISTER_GENERIC = 0x01  # 0x1001 bit 0
 ERROR_REGISTER_COMMUNICATION = 0x11  # generic error + communication error (0x1001)
+
+
+def error_register(emcy_code: int) -> int:
+    """0x1001 while the error emcy_code is active (CiA 301: bit 4 for communication errors 0x8xxx)."""
+    return ERROR_REGISTER_COMMUNICATION if emcy_code & 0xF000 == 0x8000 else ERROR_REGISTER_GENERIC
 
 # --- controlword commands (bits 0-3 and 7), canopen's values ----------------------------------
 CW_SHUTDOWN = State402.CW_SHUTDOWN  # 0x06
@@ -68,6 +77,9 @@ SW_FAULT = 1 << 3
 SW_VOLTAGE_ENABLED = 1 << 4
 SW_REMOTE = 1 << 9
 SW_INTERNAL_LIMIT = 1 << 11  # the target torque was clamped to the max torque
+# CST: "drive follows the command value" (0 = target torque ignored, 1 = target torque is the
+# input of the torque control), operation mode specific; bits 10 and 13 are reserved in CST
+SW_FOLLOWS_TARGET = 1 << 12
 
 
 class State(enum.Enum):
@@ -158,8 +170,11 @@ class DriveStateMachine:
             command = CW_DISABLE_VOLTAGE  # transitions 7 and 10 take either command
         self.state = _NEXT.get((state, command), state)
 
-    def statusword(self, internal_limit: bool = False) -> int:
+    def statusword(self, internal_limit: bool = False, follows_target: bool = False) -> int:
+        """follows_target: the drive runs CST, which in OPERATION ENABLED takes the target torque (bit 12)."""
         word = _STATUSWORD[self.state]
+        if follows_target and self.state is State.OPERATION_ENABLED:
+            word |= SW_FOLLOWS_TARGET
         return word | SW_INTERNAL_LIMIT if internal_limit else word
 
 

@@ -12,11 +12,11 @@ from tests.bridge.conftest import assert_traces_identical, run
 
 # (frame, how the master counts it, how the drives count it); nodes 1 and 2 are configured
 GARBAGE = [
-    (dict(arbitration_id=0x181, data=b"\x01\x02\x03"), "wrong_length", "own_echo"),  # short TPDO1 of node 1
+    (dict(arbitration_id=0x181, data=b"\x01\x02\x03"), "wrong_length", "forged"),  # short TPDO1 of node 1
     (dict(arbitration_id=0x7E0, data=bytes(8)), "unknown_id", "unknown_id"),  # no CANopen service
     (dict(arbitration_id=0x185, data=bytes(8)), "unexpected_node", "unexpected_node"),  # TPDO1 of node 5
     (dict(arbitration_id=0x709, data=b"\x05"), "unexpected_node", "unexpected_node"),  # heartbeat of node 9
-    (dict(arbitration_id=0x081, data=b"\x10\x81"), "wrong_length", "own_echo"),  # 2-byte EMCY "from" node 1
+    (dict(arbitration_id=0x081, data=b"\x10\x81"), "wrong_length", "forged"),  # 2-byte EMCY "from" node 1
     (dict(arbitration_id=0x601, data=b"\x40\x00"), "own_echo", "wrong_length"),  # 2-byte SDO request
     # a bad SDO command specifier: canopen's SDO server answers with an abort (0x582), which the
     # master, having asked nothing, ignores as well
@@ -36,6 +36,8 @@ GARBAGE = [
 def expected_counts(column: int) -> dict[str, int]:
     counts = dict.fromkeys(("unknown_id", "unexpected_node", "wrong_length", "malformed", "unsupported_frame",
                             "own_echo"), 0)
+    if column == 2:  # the drives' own kinds (bridge.cia402.drive_report)
+        counts.update(forged=0, not_operational=0)
     for entry in GARBAGE:
         kinds = entry[column]
         for kind in (kinds,) if isinstance(kinds, str) else kinds or ():

@@ -1,0 +1,134 @@
+"""The virtual drives' cycle: RPDOs (controlword, target torque clamped to 0x6072), and on each
+SYNC the RPDO watchdog, one plant step over the period and the TPDOs of the OPERATIONAL nodes;
+the SYNC watchdog.
+
+On SYNC k+1 the drives take the torque the RPDOs of period k commanded (per the actuation timing
+their RPDO transmission type gives: 255 "immediate", it acts over [t_k, t_k+1]; 1 "next_period",
+it acts from t_k+1 on), step the FMU from t_k over one period 0x1006, sample the state at t_k+1
+(+ the scenario's measurement noise), quantize it in the codec and send their TPDOs. With 0x1006
+= 0 no period is known: time stands still (no step) and no drive enables.
+
+A part of VirtualDrives (bridge.cia402.drive): its state is the drives'."""
+
+from __future__ import annotations
+
+import time
+
+import can
+
+from bridge.cia402 import profile as cia402
+from plant_fmu.plant import PlantError
+
+
+class DriveCycle:
+    def _on_rpdo(self, jt, msg: can.Message) -> None:
+        if msg.dlc != jt.rpdo.length:
+            self.report.wire.wrong_length += 1
+            return
+        self.report.rpdos_taken += 1
+        values = jt.rpdo.unpack(msg.data)
+        self._apply_controlword(jt, values[jt.rpdo_controlword])
+        jt.rpdo_seen = True
+        jt.last_rpdo = self._last_sync if self.mode == "lockstep" else time.monotonic()
+        if not jt.machine.torque_enabled:
+            self._zero(jt)
+            return
+        target, limit = values[jt.rpdo_target], int(self._max_torque[jt.index])
+        clamped = min(max(target, -limit), limit)  # the codec's limit_torque, for one joint
+        jt.limited = clamped != target
+        if jt.limited:
+            self.report.clamped[jt.index] += 1
+        jt.target = clamped
+
+    def _t_at(self, k: int) -> float:
+        return self._t_base + (k - self._k_base) * self._dt  # never accumulated
+
+    def _on_sync(self, msg: can.Message) -> None:
+        if msg.dlc > 1:  # SYNC carries no data or a 1-byte counter
+            self.report.wire.wrong_length += 1
+            return
+        self._last_sync = time.monotonic()
+        if not self._running:  # no node OPERATIONAL
+            self.report.wire.not_operational += 1
+            return
+        self.report.syncs += 1
+        joints = self.joints
+        self._k += 1  # this SYNC's index: it samples t_k; the step before ends there
+        if self._k > 0:
+            limit = self.config.timing.rpdo_missing_periods
+            for jt in joints:  # RPDO watchdog: one per period while enabled
+                if jt.enabled_at_sync and jt.machine.torque_enabled:
+                    if self.mode == "lockstep":  # periods are SYNCs
+                        jt.rpdo_missed = 0 if jt.rpdo_seen else jt.rpdo_missed + 1
+                    else:  # periods of wall clock (> 0 while enabled): SYNCs may come in bursts after a stall
+                        jt.rpdo_missed = int((self._last_sync - jt.last_rpdo) / self._dt)
+                    if jt.rpdo_missed >= limit:
+                        self._fault(jt, cia402.EMCY_RPDO_TIMEOUT, f"no RPDO for {jt.rpdo_missed} periods")
+                jt.rpdo_seen = False
+            if self._plant_failed is None and self._dt > 0:
+                self._advance()
+        changed = False
+        for jt in joints:
+            enabled = jt.machine.torque_enabled
+            if enabled != jt.enabled_at_sync:
+                changed = True
+                if enabled:
+                    jt.last_rpdo = self._last_sync  # the RPDO watchdog starts with the first SYNC enabled
+                jt.enabled_at_sync = enabled
+        if changed:
+            self._arm_sync_watchdog()
+        self._send_tpdos()  # after a plant failure too: the statusword tells the master
+
+    def _advance(self) -> None:
+        """Step the FMU over [t_k-1, t_k] (k: this SYNC) with the torque the actuation timing gives."""
+        pending, applied = self._pending, self._applied
+        for jt in self.joints:
+            j = jt.index
+            commanded = jt.target if jt.machine.torque_enabled else 0
+            if jt.immediate:
+                applied[j] = commanded
+            else:
+                applied[j], pending[j] = pending[j], commanded
+            if not jt.machine.torque_enabled:
+                applied[j] = pending[j] = 0
+        try:
+            self._state = self.plant.step(self._t_at(self._k - 1), self._dt, self.codec.torque_from_wire(applied))
+        except PlantError as error:
+            self._plant_failed = str(error)
+            for jt in self.joints:
+                self._fault(jt, cia402.EMCY_SOFTWARE, f"plant FMU failed: {error}")
+
+    def _send_tpdos(self) -> None:
+        state = self._state
+        q, qdot = self.measurement(self._t_at(self._k), state.q, state.qdot)
+        counts, units = self._wire_state = self.codec.state_to_wire(q, qdot)
+        send = self.bus.send
+        for jt in self.joints:
+            if not jt.operational:  # CiA 301: no PDOs outside OPERATIONAL
+                continue
+            j = jt.index
+            data = (counts[j], units[j], self._statusword(jt), self._applied[j])
+            for layout, sources, msg, sent in jt.tpdos:
+                msg.data = layout.pack(*[data[s] if s.__class__ is int else s[1] for s in sources])
+                msg.dlc = layout.length  # data as bytes: `virtual` deep-copies a bytearray slowly
+                sent.append(msg.data)  # before the send: an echo cannot come back sooner
+                send(msg)
+            self.report.tpdos_sent += len(jt.tpdos)
+
+    def _statusword(self, jt) -> int:
+        return jt.machine.statusword(jt.limited, follows_target=True)  # this drive runs CST only
+
+    # --- the SYNC watchdog -------------------------------------------------------------------------
+    def _arm_sync_watchdog(self) -> None:
+        # from the first SYNC a drive sees enabled: enabling all drives may take longer than the timeout
+        self._sync_armed = any(jt.machine.torque_enabled and jt.enabled_at_sync for jt in self.joints)
+        timing = self.config.timing
+        if self.mode == "realtime" and self._dt > 0:
+            self._sync_timeout_s = timing.sync_missing_periods * self._dt
+        else:
+            self._sync_timeout_s = timing.lockstep_sync_timeout_ms / 1e3
+
+    def _sync_lost(self) -> None:
+        for jt in self.joints:
+            if jt.machine.torque_enabled:
+                self._fault(jt, cia402.EMCY_COMMUNICATION, "SYNC lost")
