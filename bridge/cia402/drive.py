@@ -249,6 +249,7 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
         log.log(logging.ERROR if running else logging.DEBUG, "virtual drives: internal error handling %s",
                 where, exc_info=error)
         text = f"internal error handling {where}: {type(error).__name__}: {error}"
+        self._plant_failed = self._plant_failed or text  # the simulation's state is unknown: no more steps
         for jt in running:
             try:
                 self._fault(jt, cia402.EMCY_SOFTWARE, text)

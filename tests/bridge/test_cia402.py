@@ -77,3 +77,13 @@ def test_statusword(state, statusword):
 
 def test_unknown_statusword():
     assert state_from_statusword(0x0001) is S.UNKNOWN
+
+
+@pytest.mark.parametrize("state", list(STATUSWORDS))
+def test_cst_bit_12_only_while_operation_is_enabled(state):
+    """CiA 402 CST: bit 12 "drive follows the command value" (1: the target torque is used)."""
+    machine = DriveStateMachine()
+    machine.state = state
+    following = machine.statusword(follows_target=True)
+    assert following & 0x1000 == (0x1000 if state is S.OPERATION_ENABLED else 0)
+    assert following & ~0x1000 == machine.statusword() == STATUSWORDS[state]
