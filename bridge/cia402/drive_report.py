@@ -22,8 +22,9 @@ class DriveFault:
 @dataclass
 class DriveWireCounters(WireCounters):
     """The generic ignored kinds and the drives' own: forged (on an id these drives transmit on, not
-    a copy of what they sent), not_operational (SYNC with no node OPERATIONAL, a node's RPDO outside
-    OPERATIONAL: CiA 301 processes no PDO there). Both are in the ignored total; own_echo is not."""
+    a copy of what they sent), not_operational (SYNC with no simulation running: no node OPERATIONAL,
+    or the plant reset at NMT start failed; a node's RPDO outside OPERATIONAL: CiA 301 processes no
+    PDO there). Both are in the ignored total; own_echo is not."""
 
     forged: int = 0
     not_operational: int = 0

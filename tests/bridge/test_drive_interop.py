@@ -8,7 +8,6 @@ import random
 import struct
 import time
 
-import numpy as np
 import pytest
 from canopen.sdo import SdoAbortedError
 
@@ -263,3 +262,26 @@ def test_every_frame_is_counted_once(scenario, config):
     assert counts["wire"]["own_echo"] >= 1 and counts["wire"]["forged"] >= 1
     assert counts["wire"]["unknown_id"] >= 4
     assert counts["ignored"] == report.wire.ignored and counts["taken"] == report.taken
+
+
+def test_own_frames_coming_back_are_echoes_others_on_their_ids_forged(scenario, config):
+    """What a bus that delivers a sender's frames to itself gives back (boot-up, EMCY, SDO answer as
+    sent) is own_echo; the same ids with other data are forged, in the ignored total."""
+    with DriveRig(scenario, config) as rig:
+        node = rig.remote(0)
+        configure([node], cycle_us=None)
+        node.nmt.state = "OPERATIONAL"
+        with pytest.raises(SdoAbortedError):
+            enable(node)  # faults: an EMCY of node 1
+        own = [m for m in rig.received() if m.arbitration_id in (0x701, 0x81, 0x581)]
+        for msg in own:
+            rig.send(msg.arbitration_id, bytes(msg.data))
+        rig.send(0x701, bytes([0x04]))  # a "STOPPED" heartbeat: it never was
+        rig.send(0x81, bytes(8))
+        rig.send(0x581, b"\x80" + bytes(7))
+        with rig.lock:
+            wire, report = rig.drives.report.wire, rig.drives.report
+            echoes, forged, ignored, counted, frames = wire.own_echo, wire.forged, wire.ignored, report.counted, report.frames
+    assert {m.arbitration_id for m in own} == {0x701, 0x81, 0x581}
+    assert echoes == len(own) and forged == 3 and ignored >= 3
+    assert counted == frames
