@@ -102,6 +102,9 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
         for j, drive in enumerate(config.joints):
             node = canopen.LocalNode(drive.node_id, canopen.import_od(str(config.eds_path), drive.node_id))
             node.set_data(cia402.RATED_TORQUE, 0, struct.pack("<L", drive.rated_torque_mnm))  # motor data
+            default_max = node.object_dictionary[cia402.MAX_TORQUE].default
+            # the drive's peak torque bounds 0x6072 (drive_objects), its power-on value too
+            node.set_data(cia402.MAX_TORQUE, 0, struct.pack("<H", min(default_max, drive.max_torque_permille)))
             self.network.add_node(node)
             node.add_read_callback(lambda index, subindex, od, j=j: self._on_sdo_read(j, index))
             node.add_write_callback(lambda index, subindex, od, data, j=j: self._on_sdo_write(j, index, data))

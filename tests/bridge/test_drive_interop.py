@@ -285,3 +285,22 @@ def test_own_frames_coming_back_are_echoes_others_on_their_ids_forged(scenario, 
     assert {m.arbitration_id for m in own} == {0x701, 0x81, 0x581}
     assert echoes == len(own) and forged == 3 and ignored >= 3
     assert counted == frames
+
+
+def test_max_torque_at_power_on_is_within_the_drive_file(scenario, config):
+    """A drive file whose max torque is below the EDS default (1000 per mille): the drive powers on
+    with the drive file's value, and a master that never writes 0x6072 runs clamped to it."""
+    import dataclasses
+
+    low = dataclasses.replace(config, joints=(dataclasses.replace(config.joints[0], max_torque_permille=400),
+                                              config.joints[1]))
+    with DriveRig(scenario, low) as rig:
+        node = rig.remote(0)
+        configure([node])
+        power_on = node.sdo[cia402.MAX_TORQUE].raw
+        node.nmt.state = "OPERATIONAL"
+        enable(node)
+        rpdo(rig, 1, target=900)
+        rig.sync(3)
+        torque = struct.unpack_from("<Hh", of(rig.received(), 0x281)[-1].data)[1]
+    assert power_on == 400 and torque == 400
