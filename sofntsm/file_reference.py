@@ -46,7 +46,7 @@ def _type(info: inspect.Type) -> tuple[str, str, str, str]:
     if isinstance(info, inspect.LiteralType):
         return "one of " + ", ".join(f"`{v!r}`".replace("'", '"') for v in info.values), unit, "", description
     kind = {inspect.IntType: "integer", inspect.FloatType: "number", inspect.StrType: "string",
-            inspect.BoolType: "boolean"}.get(type(info), type(info).__name__)
+            inspect.BoolType: "boolean", inspect.DataclassType: "table"}.get(type(info), type(info).__name__)
     limits = [f"{op} {_number(getattr(info, name))}" for name, op in (("ge", ">="), ("gt", ">"), ("le", "<="), ("lt", "<"))
               if getattr(info, name, None) is not None]
     if kind == "number":
@@ -98,7 +98,8 @@ def generate() -> str:
     for name, (_, options_class) in CONTROLLERS.items():
         lines += _options(name, options_class)
     lines += ["## Drive files", "", "`protocol` (string, required: one of the installed protocols, e.g. `\"cia402\"`),",
-              "`description` (string), `eds` (cia402: the EDS file, relative to the drive file).", ""]
+              "`description` (string), `eds` (cia402: the EDS file, relative to the drive file),",
+              "`master_id` (mit: the 11-bit CAN id the drives reply on, default 0).", ""]
     for title, record in _drive_tables():
         lines += _table(title, record)
     return "\n".join(lines).rstrip() + "\n"

@@ -68,8 +68,8 @@ def test_the_protocol_part_of_the_file_is_the_protocols(tmp_path, toy_config):
 
 
 def test_an_unknown_protocol_is_one_clear_line():
-    with pytest.raises(protocols.UnknownProtocolError, match="unknown drive protocol 'mit' .known: cia402"):
-        protocols.get("mit")
+    with pytest.raises(protocols.UnknownProtocolError, match=r"unknown drive protocol 'profinet' .known: cia402, "):
+        protocols.get("profinet")
 
 
 def test_only_the_protocol_package_imports_the_protocol():
