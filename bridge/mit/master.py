@@ -6,8 +6,9 @@ kp = kd = 0 (or the drive file's impedance), clamped first to min(the scenario's
 T_MAX) in field integers, so no larger torque is ever on the wire. read() takes every joint's
 reply to the commands of the period before: that joint's state. There is no SYNC: the time base is
 the master's. In lockstep it sends as soon as the controller has computed; in real time read()
-holds each period until its wall-clock tick (t0 + k dt after start), and the commands go out when
-the controller has computed.
+holds each period until its wall-clock tick (k dt after start), and the commands go out when the
+controller has computed; a master behind by whole periods lets its clock slip by them (reported as
+skipped periods) rather than send a burst.
 
 Safe stop (SafeStop, with a message naming the joint): a reply missing past reply_timeout_ms (a
 silent drive, or one that faulted), a position or velocity at its field's end (out of range: the
@@ -159,6 +160,9 @@ class MitMaster:
             tick = self._tick0 + self._k * self.period_s
             if (wait := tick - time.time()) > 0:
                 time.sleep(wait)
+            elif -wait > self.period_s:  # behind by whole periods: the clock slips, no burst to catch up
+                self.times.skipped_cycles += int(-wait / self.period_s)
+                self._tick0 -= wait
             now = time.time()
             self.times.sync_seen.append(now)
             self.times.sync.append(now)
