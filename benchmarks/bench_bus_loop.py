@@ -1,7 +1,10 @@
 """The paper scenario (5 s at 1 kHz) over the CAN bridge on python-can's `virtual` bus, against the
 direct loop in the same run.
 
-    python benchmarks/bench_bus_loop.py [--repeats R] [--realtime-s S]
+    python benchmarks/bench_bus_loop.py [--repeats R] [--realtime-s S] [--drives FILE ...]
+
+Each drive file in turn (default: the CiA 402 one, bridge/drives/virtual_two_link.toml, and the
+MIT-mode one, bridge/drives/mit_two_link.toml); the protocol is the file's.
 
 Lockstep: R repeats of each, alternating, medians of the wall-clock time of run_loop (start-up
 over SDO included) and its ratio to the direct loop (with the same codec; the traces are checked
@@ -10,7 +13,7 @@ identical):
   bus, lockstep    the synchronous bus (bridge.lockstep, the default of bridge.inprocess for lockstep):
                    the drives answer inside the master's send, in its thread
   bus, threaded    `virtual`, the drives in their own thread (two hand-overs per period)
-Target: the bus run at least 5x faster than real time.
+Target: the bus run at least 10x faster than real time.
 
 Real time: S seconds at 1 kHz, SYNC from python-can's periodic send (a thread on `virtual`), the
 drives in their thread: SYNC period jitter p50/p99/max, deadline misses, SYNC -> TPDO and SYNC ->
@@ -36,6 +39,8 @@ from sofntsm.run import make_controller
 from core.scenario import load_scenario
 
 PAPER = os.path.join(os.path.dirname(__file__), "..", "scenarios", "paper.toml")
+DRIVES = [os.path.join(os.path.dirname(__file__), "..", "bridge", "drives", name)
+          for name in ("virtual_two_link.toml", "mit_two_link.toml")]
 
 
 def timed_run(scenario, hardware):
@@ -91,13 +96,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--realtime-s", type=float, default=5.0)
+    parser.add_argument("--drives", nargs="+", default=DRIVES, help="drive files, each run in turn")
     args = parser.parse_args()
     scenario = load_scenario(PAPER)
-    config = load_drive_config()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    lockstep(scenario, config, args.repeats)
-    if args.realtime_s > 0:
-        realtime(scenario, config, args.realtime_s)
+    for path in args.drives:
+        config = load_drive_config(path)
+        print(f"--- {config.protocol}: {path}")
+        lockstep(scenario, config, args.repeats)
+        if args.realtime_s > 0:
+            realtime(scenario, config, args.realtime_s)
 
 
 if __name__ == "__main__":

@@ -67,13 +67,6 @@ class DriveReport:
         return out
 
 
-class _Command:
-    __slots__ = ("p", "v", "kp", "kd", "tau")
-
-    def __init__(self, p: float, v: float, kp: float, kd: float, tau: float):
-        self.p, self.v, self.kp, self.kd, self.tau = p, v, kp, kd, tau  # drive coordinates, SI
-
-
 class VirtualDrives:
     """bus: an open python-can bus (the caller owns it). plant: parameters set, reset at enter motor
     mode. measurement: the scenario's measurement stage, applied before the codec. mode: no
@@ -93,7 +86,7 @@ class VirtualDrives:
         self.report = DriveReport(clamped=[0] * n)
         self.motor = [False] * n
         self._zero = [0.0] * n  # rad, drive coordinates: what "set zero" subtracts
-        self._commands: list[_Command | None] = [None] * n
+        self._commands: list[bytes | None] = [None] * n  # this period's command frames
         self._last_command = [0.0] * n  # monotonic s
         self._running = False
         self._k = 0
@@ -200,28 +193,32 @@ class VirtualDrives:
         if not self.motor[j]:
             self.report.ignored_commands += 1
             return
-        joint = self._joints[j]
-        p, v, kp, kd, t = unpack_command(data)
-        self._commands[j] = _Command(uint_to_float(p, -joint.p_max_rad, joint.p_max_rad, P_BITS),
-                                     uint_to_float(v, -joint.v_max_rad_s, joint.v_max_rad_s, V_BITS),
-                                     uint_to_float(kp, 0.0, joint.kp_max, KP_BITS),
-                                     uint_to_float(kd, 0.0, joint.kd_max, KD_BITS),
-                                     uint_to_float(t, -joint.t_max_nm, joint.t_max_nm, T_BITS))
+        self._commands[j] = data  # decoded when the period is complete
         self._last_command[j] = time.monotonic()
         self.report.commands_taken += 1
         if all(c is not None or not m for c, m in zip(self._commands, self.motor)):
             self._advance()
 
+    def _torque(self, j: int, data: bytes) -> float:
+        """The command's torque (N m, drive coordinates): tau_ff, plus the impedance when kp or kd is set."""
+        joint = self._joints[j]
+        p, v, kp, kd, t = unpack_command(data)
+        tau = uint_to_float(t, -joint.t_max_nm, joint.t_max_nm, T_BITS)
+        if kp or kd:  # else tau_ff exactly, as the direct loop applies it
+            q, qdot = self._measured
+            tau += (uint_to_float(kp, 0.0, joint.kp_max, KP_BITS)
+                    * (uint_to_float(p, -joint.p_max_rad, joint.p_max_rad, P_BITS) - q[j])
+                    + uint_to_float(kd, 0.0, joint.kd_max, KD_BITS)
+                    * (uint_to_float(v, -joint.v_max_rad_s, joint.v_max_rad_s, V_BITS) - qdot[j]))
+        return tau
+
     def _advance(self) -> None:
         """Step the FMU over [t_k, t_k+1] with this period's commands, then answer each."""
-        q, qdot = self._measured
         tau = [0.0] * self.n
         for j, (command, joint) in enumerate(zip(self._commands, self._joints)):
             if command is None or not self.motor[j]:
                 continue
-            value = command.tau
-            if command.kp or command.kd:  # else tau_ff exactly, as the direct loop applies it
-                value += command.kp * (command.p - q[j]) + command.kd * (command.v - qdot[j])
+            value = self._torque(j, command)
             limited = min(max(value, -joint.t_max_nm), joint.t_max_nm)
             if limited != value:
                 self.report.clamped[j] += 1
