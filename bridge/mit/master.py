@@ -38,7 +38,7 @@ from bridge.wire import WireCounters, is_unsupported
 from core.hardware import JointSample, SafeStop, check_torque
 
 P_TOP, V_TOP = (1 << P_BITS) - 1, (1 << V_BITS) - 1
-ENTER_RETRY_S = 0.5  # start-up: "enter motor mode" again to a drive that has not answered
+ENTER_RETRY_S = 1.0  # start-up: "enter motor mode" again to a drive that has not answered (s)
 
 
 class MitMaster:
@@ -116,6 +116,7 @@ class MitMaster:
         pending = set(range(self.n_joints))
         deadline = time.monotonic() + self.startup_timeout_s
         try:
+            repeated = False
             while pending:
                 for j in sorted(pending):
                     self._send(self._special(j, ENTER_MOTOR_MODE))
@@ -125,9 +126,13 @@ class MitMaster:
                     raise DriveSetupError(f"{', '.join(map(self._who, sorted(pending)))} did not answer "
                                           f"\"enter motor mode\" on {self.bus_name} within "
                                           f"{self.startup_timeout_s:g} s: is the drive there?")
-            while (msg := self.bus.recv(0.0)) is not None:  # answers to a repeated "enter": not this period's
-                self.traffic.count(msg.dlc)
-                self._other(msg)
+                repeated = repeated or bool(pending)
+            # a repeated "enter" may still be answered (replies carry no sequence number): those answers
+            # must not pass for the first period's
+            quiet = time.monotonic() + (ENTER_RETRY_S if repeated else 0.0)
+            while (msg := self.bus.recv(max(0.0, quiet - time.monotonic()))) is not None:
+                if msg.arbitration_id != self.config.master_id:
+                    self._other(msg)
         except (DriveSetupError, SafeStop, can.CanError) as error:
             self._exit_all()
             if isinstance(error, DriveSetupError):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 import uuid
 
@@ -251,3 +252,38 @@ def test_what_mit_mode_cannot_do_is_refused_clearly(paper, mit, tmp_path):
             MitMaster(bus, six, paper.period_s)
     finally:
         bus.shutdown()
+
+
+def test_drives_that_answer_late_at_start_up_are_asked_again_and_their_extra_answers_dropped(paper, mit):
+    """The first "enter motor mode" takes the drives 1.3 s (a slow plant reset): the master asks
+    again; the answers to the second "enter" come 0.3 s after those to the first, and must not pass
+    for the first period's state."""
+    class SlowPlant(PlantFmu):
+        def reset(self, *args, **kwargs):
+            if threading.current_thread().name == "virtual-drives":  # not when the set-up configures it
+                time.sleep(1.3)
+            return super().reset(*args, **kwargs)
+
+    class LateSecondAnswers:
+        def __init__(self, bus):
+            self._bus, self.replies = bus, 0
+
+        def send(self, msg, timeout=None):
+            if msg.arbitration_id == 0:
+                self.replies += 1
+                if self.replies in (3, 4):
+                    time.sleep(0.15)
+            self._bus.send(msg, timeout)
+
+        def __getattr__(self, name):
+            return getattr(self._bus, name)
+
+    scenario = paper.with_duration(0.2)
+    expected = run_direct(scenario, mit)
+    with SlowPlant() as plant, InProcessBus(scenario, mit, synchronous=False, plant=plant,
+                                            wrap_drive_bus=LateSecondAnswers) as setup:
+        actual = run(scenario, setup.master)
+        replies = setup.drives.report.replies_sent
+    assert_traces_identical(expected, actual)
+    assert replies >= 4 + 2 * (scenario.n_steps - 1)  # "enter" answered twice per drive (the drives' thread
+    # may not have taken the last commands yet)
