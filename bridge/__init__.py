@@ -12,5 +12,5 @@ Generic modules, one job each (none knows a drive protocol or the joint count):
     dbc            `python -m bridge.dbc`: the DBC of a setup, from its protocol
     inprocess      master and virtual drives in one process
 
-Protocols, a package each: cia402 (CiA 402 cyclic synchronous torque over CANopen).
+Protocols, a package each: cia402 (CiA 402 cyclic synchronous torque over CANopen), mit (MIT mode).
 """

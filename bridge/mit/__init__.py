@@ -7,7 +7,7 @@ most firmwares (the virtual drives have an optional one).
     codec    the wire format and its quantization (float_to_uint / uint_to_float), the special frames
     master   controller side: the HardwareInterface over the bus
     drive    plant side: the virtual drives around one plant FMU
-    dbc      the DBC of a setup's frames
+    dbc      the DBC of a setup's frames; data/ holds the shipped one of mit_two_link.toml
 
 PROTOCOL is what bridge.protocols hands out for `protocol = "mit"`. Modules that need python-can or
 cantools are imported by the methods that use them: reading a drive file needs neither."""

@@ -2,18 +2,23 @@
 one reply message on the master's id, multiplexed by its first byte (the drive's id). Scale and
 offset are each field's uint_to_float (span / (2^bits - 1), from -MAX), signed by the joint's
 direction, so the tools show joint values; the special frames (FF x7 then FC/FD/FE) arrive on the
-command ids and decode as commands at the fields' ends. python -m bridge.dbc writes it:
+command ids and decode as commands at the fields' ends. The project ships the one of its virtual
+two-link setup (a test keeps it current); regenerate it after changing either:
 
-    python -m bridge.dbc bridge/drives/mit_two_link.toml mit_two_link.dbc
+    python -m bridge.dbc bridge/drives/mit_two_link.toml bridge/mit/data/mit_two_link.dbc
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 from cantools.database.can import Database, Message, Node, Signal
 from cantools.database.conversion import BaseConversion
 
 from bridge.mit.codec import COMMAND_LENGTH, KD_BITS, KP_BITS, P_BITS, REPLY_LENGTH, T_BITS, V_BITS
 from bridge.mit.config import MitConfig, MitJoint
+
+SHIPPED_DBC = Path(__file__).parent / "data" / "mit_two_link.dbc"
 
 
 def _field(name: str, start: int, bits: int, low: float, high: float, unit: str | None, direction: int = 1,

@@ -99,3 +99,9 @@ def test_the_direct_loop_codec_refuses_an_impedance(mit):
     joints = (dataclasses.replace(mit.joints[0], impedance=Impedance(kp=10.0, kd=0.5)), mit.joints[1])
     with pytest.raises(ValueError, match="impedance acts inside the drive"):
         protocols.get("mit").codec(dataclasses.replace(mit, joints=joints))
+
+
+def test_the_shipped_dbc_is_the_shipped_drive_files(mit):
+    from bridge.mit.dbc import SHIPPED_DBC
+
+    assert SHIPPED_DBC.read_bytes() == protocols.get("mit").database(mit).as_dbc_string().encode()
