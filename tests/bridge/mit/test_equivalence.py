@@ -57,6 +57,7 @@ def test_the_torque_limit_is_the_masters_clamp_never_exceeded_on_the_wire(paper,
         try:
             actual = run(scenario, setup.master)
             clamped = setup.master.clamped_commands
+            applied = setup.master.applied()
             frames = []
             while (msg := sniffer.recv(0.0)) is not None:
                 frames.append(msg)
@@ -72,3 +73,4 @@ def test_the_torque_limit_is_the_masters_clamp_never_exceeded_on_the_wire(paper,
         torques = np.array([codec.torque_nm(j, c[4]) for c in commands])
         assert np.abs(torques).max() <= limit[j] and np.abs(torques).max() > limit[j] - 0.13
         assert all(c[2] == c[3] == 0 for c in commands)  # kp = kd = 0: the controller's torque alone
+        assert applied[j] == torques[-1]  # what the master says the drives apply: the last period's on the wire
