@@ -93,6 +93,9 @@ class VirtualDrives:
         self._state: PlantState | None = None
         self._measured = ([0.0] * n, [0.0] * n)  # drive coordinates: the encoder's q (zero applied) and qdot
         self._applied = [0.0] * n  # N m, drive coordinates, over the last period
+        self._zero_torque = float_to_uint(0.0, -1.0, 1.0, T_BITS)  # a symmetric field's "zero": 2047
+        self._torque_field = [self._zero_torque] * n  # the replies' torque fields
+        self._fields: list[tuple[int, int]] = [(0, 0)] * n  # the replies' position and velocity fields
         self._released = self._entered = False
         self._reply = can.Message(arbitration_id=config.master_id, is_extended_id=False, data=bytes(6))
 
@@ -164,6 +167,7 @@ class VirtualDrives:
             self.measurement.reset()
             self._k, self._running, self._zero = 0, True, [0.0] * self.n
             self._commands = [None] * self.n
+            self._applied, self._torque_field = [0.0] * self.n, [self._zero_torque] * self.n
             self._sample()
         self.motor[j] = True
         self._entered, self._released = True, False
@@ -173,7 +177,7 @@ class VirtualDrives:
     def _exit(self, j: int) -> None:
         self.motor[j] = False
         self._commands[j] = None
-        self._applied[j] = 0.0
+        self._applied[j], self._torque_field[j] = 0.0, self._zero_torque
         if self._running:
             self._send_reply(j)
         if not any(self.motor):
@@ -185,6 +189,7 @@ class VirtualDrives:
             return
         self._zero[j] += self._measured[0][j]
         self._measured[0][j] = 0.0
+        self._encode_state()
         self.report.zeroed += 1
         self._send_reply(j)
 
@@ -199,18 +204,20 @@ class VirtualDrives:
         if all(c is not None or not m for c, m in zip(self._commands, self.motor)):
             self._advance()
 
-    def _torque(self, j: int, data: bytes) -> float:
-        """The command's torque (N m, drive coordinates): tau_ff, plus the impedance when kp or kd is set."""
+    def _torque(self, j: int, data: bytes) -> tuple[float, int, bool]:
+        """The command's torque (N m, drive coordinates): tau_ff, plus the impedance when kp or kd is
+        set; with its tau_ff field and whether the impedance acts."""
         joint = self._joints[j]
         p, v, kp, kd, t = unpack_command(data)
         tau = uint_to_float(t, -joint.t_max_nm, joint.t_max_nm, T_BITS)
-        if kp or kd:  # else tau_ff exactly, as the direct loop applies it
-            q, qdot = self._measured
-            tau += (uint_to_float(kp, 0.0, joint.kp_max, KP_BITS)
-                    * (uint_to_float(p, -joint.p_max_rad, joint.p_max_rad, P_BITS) - q[j])
-                    + uint_to_float(kd, 0.0, joint.kd_max, KD_BITS)
-                    * (uint_to_float(v, -joint.v_max_rad_s, joint.v_max_rad_s, V_BITS) - qdot[j]))
-        return tau
+        if not (kp or kd):  # tau_ff exactly, as the direct loop applies it
+            return tau, t, False
+        q, qdot = self._measured
+        tau += (uint_to_float(kp, 0.0, joint.kp_max, KP_BITS)
+                * (uint_to_float(p, -joint.p_max_rad, joint.p_max_rad, P_BITS) - q[j])
+                + uint_to_float(kd, 0.0, joint.kd_max, KD_BITS)
+                * (uint_to_float(v, -joint.v_max_rad_s, joint.v_max_rad_s, V_BITS) - qdot[j]))
+        return tau, t, True
 
     def _advance(self) -> None:
         """Step the FMU over [t_k, t_k+1] with this period's commands, then answer each."""
@@ -218,11 +225,15 @@ class VirtualDrives:
         for j, (command, joint) in enumerate(zip(self._commands, self._joints)):
             if command is None or not self.motor[j]:
                 continue
-            value = self._torque(j, command)
+            value, field, impedance = self._torque(j, command)
             limited = min(max(value, -joint.t_max_nm), joint.t_max_nm)
             if limited != value:
                 self.report.clamped[j] += 1
             self._applied[j] = limited
+            # the reply's torque field: tau_ff's own when it acts alone (re-encoding its decode could land
+            # one below it), else the torque applied
+            self._torque_field[j] = field if not impedance else float_to_uint(limited, -joint.t_max_nm,
+                                                                               joint.t_max_nm, T_BITS)
             tau[j] = joint.direction * limited
         self._commands = [None] * self.n
         t = self._k * self._dt  # never accumulated: t_k = t0 + k dt, t0 = 0
@@ -246,14 +257,19 @@ class VirtualDrives:
         d = [j.direction for j in self._joints]
         self._measured = ([dj * x - z for dj, x, z in zip(d, np.asarray(q).tolist(), self._zero)],
                           [dj * x for dj, x in zip(d, np.asarray(qdot).tolist())])
+        self._encode_state()
+
+    def _encode_state(self) -> None:
+        """The replies' position and velocity fields, from the drives' reading."""
+        q, qdot = self._measured
+        self._fields = [(float_to_uint(x, -j.p_max_rad, j.p_max_rad, P_BITS),
+                         float_to_uint(v, -j.v_max_rad_s, j.v_max_rad_s, V_BITS))
+                        for x, v, j in zip(q, qdot, self._joints)]
 
     def _send_reply(self, j: int) -> None:
-        joint = self._joints[j]
-        q, qdot = self._measured
-        p = float_to_uint(q[j], -joint.p_max_rad, joint.p_max_rad, P_BITS)
-        v = float_to_uint(qdot[j], -joint.v_max_rad_s, joint.v_max_rad_s, V_BITS)
-        t = float_to_uint(self._applied[j], -joint.t_max_nm, joint.t_max_nm, T_BITS)
-        self._reply.data = pack_reply(joint.can_id, p, v, t)  # bytes: `virtual` deep-copies a bytearray slowly
+        p, v = self._fields[j]
+        # bytes, not a bytearray: `virtual` deep-copies a bytearray slowly
+        self._reply.data = pack_reply(self._joints[j].can_id, p, v, self._torque_field[j])
         self._reply.dlc = 6
         self.bus.send(self._reply)
         self.report.replies_sent += 1
@@ -261,7 +277,7 @@ class VirtualDrives:
     def _fault(self, j: int, text: str) -> None:
         self.motor[j] = False
         self._commands[j] = None
-        self._applied[j] = 0.0
+        self._applied[j], self._torque_field[j] = 0.0, self._zero_torque
         self.report.faults.append(DriveFault(self._k, j, text))
         log.warning("drive %s (CAN id %d): fault: %s", self._joints[j].name, self._joints[j].can_id, text)
         if not any(self.motor):

@@ -74,3 +74,6 @@ def test_the_torque_limit_is_the_masters_clamp_never_exceeded_on_the_wire(paper,
         assert np.abs(torques).max() <= limit[j] and np.abs(torques).max() > limit[j] - 0.13
         assert all(c[2] == c[3] == 0 for c in commands)  # kp = kd = 0: the controller's torque alone
         assert applied[j] == torques[-1]  # what the master says the drives apply: the last period's on the wire
+        replies = [wire.unpack_reply(m.data) for m in frames if m.arbitration_id == 0 and m.data[0] == joint.can_id]
+        # the drive reports the torque it applies: tau_ff's field (after enter motor mode's zero, 2047)
+        assert [r[3] for r in replies] == [2047] + [c[4] for c in commands]

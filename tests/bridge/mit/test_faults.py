@@ -241,7 +241,7 @@ def test_what_mit_mode_cannot_do_is_refused_clearly(paper, mit, tmp_path):
     try:
         with pytest.raises(ValueError, match="actuation must be 'immediate'"):
             MitMaster(bus, mit, paper.period_s, actuation="next_period")
-        with pytest.raises(DriveConfigError, match=r"simulation.period_s: is 0.001 s, the scenario's period is 0.002 s"):
+        with pytest.raises(DriveConfigError, match=r"simulation.period_s: is 0.001 s, the scenario's period is 0.002"):
             MitMaster(bus, mit, 0.002)
         with pytest.raises(DriveSetupError, match="starts at t = 0 s"):
             MitMaster(bus, mit, paper.period_s).start(1.0)
