@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import asdict, dataclass
 
 import can
@@ -31,3 +32,27 @@ class WireCounters:
 
 def is_unsupported(msg: can.Message) -> bool:
     return msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd
+
+
+class SentFrames:
+    """The last few payloads a side sent per CAN id: a frame coming back on one of its ids with one
+    of them is an echo (udp_multicast, receive-own); any other is forged_own_id. (A replay of a
+    recent frame looks like an echo: nothing on CAN tells them apart.)"""
+
+    def __init__(self, depth: int = 8):
+        self._depth = depth
+        self._recent: dict[int, deque[bytes]] = {}
+
+    def queue(self, cob_id: int) -> deque[bytes]:
+        """The payload queue of one id (the hot path appends to it directly)."""
+        recent = self._recent.get(cob_id)
+        if recent is None:
+            recent = self._recent[cob_id] = deque(maxlen=self._depth)
+        return recent
+
+    def record(self, cob_id: int, data) -> None:
+        self.queue(cob_id).append(bytes(data))
+
+    def is_echo(self, cob_id: int, data) -> bool:
+        recent = self._recent.get(cob_id)
+        return recent is not None and bytes(data) in recent

@@ -37,11 +37,11 @@ from bridge.cia402.config import Cia402Config as DriveConfig
 from bridge.cia402.drive_cycle import DriveCycle
 from bridge.cia402.drive_nmt import DriveNmt
 from bridge.cia402.drive_objects import DriveObjects
-from bridge.cia402.drive_report import DriveFault, DriveReport, SentFrames
+from bridge.cia402.drive_report import DriveFault, DriveReport
 from bridge.cia402.pdo import PdoLayout
 from bridge.cia402.profile import DriveStateMachine, State
 from bridge.timing import Mode
-from bridge.wire import is_unsupported
+from bridge.wire import SentFrames, is_unsupported
 from plant_fmu.plant import PlantFmu, PlantState
 from core.hardware import plant_diagnostics, plant_events
 from core.measurement import MeasurementStage

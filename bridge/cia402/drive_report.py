@@ -1,11 +1,8 @@
 """What the virtual drives count: every frame they receive exactly once (taken by a service, or
-ignored by why), the faults they raised, and the recent payloads of their own frames, which tell
-an echo of what they sent (udp_multicast delivers a sender's frames to itself) from a forged frame
-on one of their ids."""
+ignored by why) and the faults they raised."""
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import asdict, dataclass, field
 
 from bridge.wire import WireCounters
@@ -65,27 +62,3 @@ class DriveReport:
         out = asdict(self)
         out["taken"], out["ignored"] = self.taken, self.wire.ignored
         return out
-
-
-class SentFrames:
-    """The last few payloads these drives sent per COB-ID: a frame coming back on one of their ids
-    with one of them is an echo; any other is forged. (A replay of a recent frame looks like an
-    echo: nothing on CAN tells them apart.)"""
-
-    def __init__(self, depth: int = 8):
-        self._depth = depth
-        self._recent: dict[int, deque[bytes]] = {}
-
-    def queue(self, cob_id: int) -> deque[bytes]:
-        """The payload queue of one id (the hot path appends to it directly)."""
-        recent = self._recent.get(cob_id)
-        if recent is None:
-            recent = self._recent[cob_id] = deque(maxlen=self._depth)
-        return recent
-
-    def record(self, cob_id: int, data) -> None:
-        self.queue(cob_id).append(bytes(data))
-
-    def is_echo(self, cob_id: int, data) -> bool:
-        recent = self._recent.get(cob_id)
-        return recent is not None and bytes(data) in recent
