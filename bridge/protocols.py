@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     from plant_fmu.plant import PlantFmu
 
 # protocol name -> module path (holding PROTOCOL)
-_BUILT_IN = {"cia402": "bridge.cia402"}
+_BUILT_IN = {"cia402": "bridge.cia402", "odrive": "bridge.odrive"}
 _registry: dict[str, str] = dict(_BUILT_IN)
 
 

@@ -1,0 +1,63 @@
+"""The master's watchdogs and plausibility checks, each a SafeStop naming the joint: heartbeats
+(lost, an axis error, a state other than CLOSED_LOOP_CONTROL) and the encoder estimates of each
+period (non-finite float32, beyond the joint's position or velocity limit, or a position step
+the velocities do not explain: |q_k - q_k-1 - dt (v_k + v_k-1) / 2| > max_position_mismatch_rad).
+
+A part of OdriveMaster (bridge.odrive.master): its state is the master's."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from bridge.odrive import cansimple as cs
+from core.hardware import SafeStop
+
+
+class EstimateChecks:
+    def _reset_checks(self) -> None:
+        self._previous: tuple[np.ndarray, np.ndarray] | None = None
+        self._heartbeat_checked = 0.0
+
+    def _check_heartbeats(self, t: float) -> None:
+        now = time.monotonic()
+        if now - self._heartbeat_checked < 0.002:
+            return  # heartbeats come every few ms at most: a check per 2 ms of wall clock is plenty
+        self._heartbeat_checked = now
+        for j in range(self.n_joints):
+            age = now - max(self._heartbeat_at[j], self._cyclic_start)
+            if age > self._heartbeat_timeout_s:
+                raise SafeStop(f"t = {t:.6f} s: heartbeat of {self._who(j)} lost: none for {age * 1e3:.0f} ms "
+                               f"(timeout {self._heartbeat_timeout_s * 1e3:g} ms)")
+            if self._axis_error[j] != cs.ERROR_NONE:
+                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} reports axis error "
+                               f"{cs.error_text(self._axis_error[j])} (state {cs.state_text(self._axis_state[j])})")
+            if self._axis_state[j] != cs.AXIS_STATE_CLOSED_LOOP_CONTROL:
+                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} left closed loop: its heartbeat reports "
+                               f"{cs.state_text(self._axis_state[j])}")
+
+    def _check_estimates(self, t: float, q: np.ndarray, qdot: np.ndarray) -> None:
+        joints = self.config.joints
+        for j, joint in enumerate(joints):
+            turns, turns_s = self._turns[j], self._turns_s[j]
+            if not (math.isfinite(turns) and math.isfinite(turns_s)):
+                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} sent a non-finite encoder estimate "
+                               f"({turns!r} turns, {turns_s!r} turns/s)")
+            if abs(q[j]) > joint.position_limit_rad:
+                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} estimate {q[j]:.6g} rad is beyond its position "
+                               f"limit +-{joint.position_limit_rad:g} rad")
+            if abs(qdot[j]) > joint.velocity_limit_rad_s:
+                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} estimate {qdot[j]:.6g} rad/s is beyond its "
+                               f"velocity limit +-{joint.velocity_limit_rad_s:g} rad/s")
+        if self._previous is not None:
+            q0, v0 = self._previous
+            mismatch = np.abs(q - q0 - self.period_s * (qdot + v0) / 2)
+            tolerance = self.config.timing.max_position_mismatch_rad
+            if np.any(mismatch > tolerance):
+                j = int(np.argmax(mismatch))
+                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} position estimate jumped {q[j] - q0[j]:.6g} rad in "
+                               f"one period, {mismatch[j]:.6g} rad more than its velocities explain "
+                               f"(max_position_mismatch_rad {tolerance:g})")
+        self._previous = (q, qdot)
