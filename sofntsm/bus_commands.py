@@ -80,9 +80,11 @@ def drive_command(args: argparse.Namespace, stop: threading.Event | None = None)
     finally:
         bus.shutdown()
     report = drives.report
-    print(json.dumps({"syncs": report.syncs, "tpdos_sent": report.tpdos_sent, "rpdos_taken": report.rpdos_taken,
-                      "clamped": report.clamped, "ignored_frames": report.wire.as_dict(),
-                      "faults": [vars(f) for f in report.faults]}), flush=True)
+    # a protocol's report may say itself what it counted (summary()); CiA 402's fields otherwise
+    summary = report.summary() if hasattr(report, "summary") else {
+        "syncs": report.syncs, "tpdos_sent": report.tpdos_sent, "rpdos_taken": report.rpdos_taken,
+        "clamped": report.clamped, "ignored_frames": report.wire.as_dict(), "faults": [vars(f) for f in report.faults]}
+    print(json.dumps(summary), flush=True)
     if received:
         return fail("drive", "interrupted", EXIT_INTERRUPTED)
     if abandoned:

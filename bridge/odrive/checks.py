@@ -18,7 +18,7 @@ from core.hardware import SafeStop
 
 class EstimateChecks:
     def _reset_checks(self) -> None:
-        self._previous: tuple[np.ndarray, np.ndarray] | None = None
+        self._previous: tuple[list[float], list[float]] | None = None  # (q rad, qdot rad/s) of the last period
         self._heartbeat_checked = 0.0
 
     def _check_heartbeats(self, t: float) -> None:
@@ -39,25 +39,26 @@ class EstimateChecks:
                                f"{cs.state_text(self._axis_state[j])}")
 
     def _check_estimates(self, t: float, q: np.ndarray, qdot: np.ndarray) -> None:
-        joints = self.config.joints
-        for j, joint in enumerate(joints):
+        # plain floats: numpy's per-call cost on a handful of joints was most of this check's time
+        qs, vs = q.tolist(), qdot.tolist()
+        for j, joint in enumerate(self.config.joints):
             turns, turns_s = self._turns[j], self._turns_s[j]
             if not (math.isfinite(turns) and math.isfinite(turns_s)):
                 raise SafeStop(f"t = {t:.6f} s: {self._who(j)} sent a non-finite encoder estimate "
                                f"({turns!r} turns, {turns_s!r} turns/s)")
-            if abs(q[j]) > joint.position_limit_rad:
-                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} estimate {q[j]:.6g} rad is beyond its position "
+            if abs(qs[j]) > joint.position_limit_rad:
+                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} estimate {qs[j]:.6g} rad is beyond its position "
                                f"limit +-{joint.position_limit_rad:g} rad")
-            if abs(qdot[j]) > joint.velocity_limit_rad_s:
-                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} estimate {qdot[j]:.6g} rad/s is beyond its "
+            if abs(vs[j]) > joint.velocity_limit_rad_s:
+                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} estimate {vs[j]:.6g} rad/s is beyond its "
                                f"velocity limit +-{joint.velocity_limit_rad_s:g} rad/s")
-        if self._previous is not None:
-            q0, v0 = self._previous
-            mismatch = np.abs(q - q0 - self.period_s * (qdot + v0) / 2)
-            tolerance = self.config.timing.max_position_mismatch_rad
-            if np.any(mismatch > tolerance):
-                j = int(np.argmax(mismatch))
-                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} position estimate jumped {q[j] - q0[j]:.6g} rad in "
-                               f"one period, {mismatch[j]:.6g} rad more than its velocities explain "
-                               f"(max_position_mismatch_rad {tolerance:g})")
-        self._previous = (q, qdot)
+        previous = self._previous
+        if previous is not None:
+            half_dt, tolerance = self.period_s / 2, self.config.timing.max_position_mismatch_rad
+            for j, (x, v, x0, v0) in enumerate(zip(qs, vs, *previous)):
+                mismatch = abs(x - x0 - half_dt * (v + v0))
+                if mismatch > tolerance:
+                    raise SafeStop(f"t = {t:.6f} s: {self._who(j)} position estimate jumped {x - x0:.6g} rad in "
+                                   f"one period, {mismatch:.6g} rad more than its velocities explain "
+                                   f"(max_position_mismatch_rad {tolerance:g})")
+        self._previous = (qs, vs)

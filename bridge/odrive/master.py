@@ -132,9 +132,9 @@ class OdriveMaster(EstimateChecks):
             raise DriveSetupError(f"bringing up the drives on {self.bus_name} failed: {error}") from None
         self._stopped = False
         self._started = True
-        self._cyclic_start = time.monotonic()
         if self.mode == "realtime":
-            freeze_collector()
+            freeze_collector()  # before the clock starts: a full collection takes tens of ms
+        self._cyclic_start = time.monotonic()
 
     def _closed_loop(self, j: int) -> bool:
         return self._axis_state[j] == cs.AXIS_STATE_CLOSED_LOOP_CONTROL and self._axis_error[j] == cs.ERROR_NONE
@@ -173,7 +173,12 @@ class OdriveMaster(EstimateChecks):
         if self._stopped:
             raise SafeStop("the bus master is stopped (start() first)")
         if self.mode == "realtime":
-            self._wait_until(self._cyclic_start + self._k * self.period_s)
+            due = self._cyclic_start + self._k * self.period_s
+            self._wait_until(due)
+            if time.monotonic() - due > self.period_s:
+                # late by more than a period (the master stalled): the requests catch up, each a
+                # deadline missed; simulated time stays one period per request, as the drives step
+                self.times.skipped_cycles += 1
         sent = time.time()
         for msg in self._requests:
             self._send(msg)
