@@ -179,6 +179,7 @@ class OdriveMaster(EstimateChecks):
                 # late by more than a period (the master stalled): the requests catch up, each a
                 # deadline missed; simulated time stays one period per request, as the drives step
                 self.times.skipped_cycles += 1
+        self._drain()
         sent = time.time()
         for msg in self._requests:
             self._send(msg)
@@ -198,6 +199,12 @@ class OdriveMaster(EstimateChecks):
             msg = self.bus.recv(left)
             if msg is not None:
                 self._other(msg)
+
+    def _drain(self) -> None:
+        """Frames that came before this period's requests: heartbeats taken, estimates among them
+        stale (or forged), counted and never taken for this period's replies."""
+        while (msg := self.bus.recv(0.0)) is not None:
+            self._other(msg)
 
     def _collect(self) -> None:
         """Every joint's Get_Encoder_Estimates reply within reply_timeout_ms (wall clock)."""
