@@ -54,7 +54,7 @@ class OdriveTiming:
                                   "<axis>.config.watchdog_timeout: no frame to the axis for this long in closed "
                                   "loop -> WATCHDOG_TIMER_EXPIRED, IDLE, zero torque")
     max_position_mismatch_rad: _bounded(float, 1e-9, 1e3, "rad",
-                                        "master: |q_k - q_k-1 - dt (v_k + v_k-1)/2| above this = implausible "
+                                        "master: abs(q_k - q_k-1 - dt (v_k + v_k-1) / 2) above this = implausible "
                                         "estimate (safe stop); admit the scenario's measurement noise")
 
 
