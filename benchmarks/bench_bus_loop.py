@@ -1,7 +1,10 @@
 """The paper scenario (5 s at 1 kHz) over the CAN bridge on python-can's `virtual` bus, against the
 direct loop in the same run.
 
-    python benchmarks/bench_bus_loop.py [--repeats R] [--realtime-s S]
+    python benchmarks/bench_bus_loop.py [--repeats R] [--realtime-s S] [--drives FILE]
+
+--drives: the drive file, hence the protocol (default: the shipped CiA 402 one; e.g.
+bridge/drives/odrive_two_link.toml for ODrive CANSimple).
 
 Lockstep: R repeats of each, alternating, medians of the wall-clock time of run_loop (start-up
 over SDO included) and its ratio to the direct loop (with the same codec; the traces are checked
@@ -91,9 +94,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--realtime-s", type=float, default=5.0)
+    parser.add_argument("--drives", help="drive file (default: the shipped CiA 402 one)")
     args = parser.parse_args()
     scenario = load_scenario(PAPER)
-    config = load_drive_config()
+    config = load_drive_config(args.drives)
+    print(f"drive file {config.path.name} (protocol {config.protocol})")
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     lockstep(scenario, config, args.repeats)
     if args.realtime_s > 0:

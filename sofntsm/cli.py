@@ -13,9 +13,10 @@ from sofntsm.cli_common import (EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_FAILURE, E
 
 RERUN_HELP = ("Rerun trace: an .rrd file, 'spawn' (a local viewer) or a viewer URL; 'none' for no trace "
               "(default: an .rrd in the output folder)")
-IN_PROCESS_BUS_HELP = ("direct: the plant FMU called in-process; virtual: the CiA 402 master and the virtual drives "
-                       "in this process over python-can's in-process bus (default); INTERFACE:CHANNEL: the same two "
-                       "over that bus. Two processes: `sofntsm drive` and `sofntsm control`")
+IN_PROCESS_BUS_HELP = ("direct: the plant FMU called in-process; virtual: the bus master and the virtual drives "
+                       "of the drive file's protocol (--drives) in this process over python-can's in-process bus "
+                       "(default); INTERFACE:CHANNEL: the same two over that bus. Two processes: `sofntsm drive` "
+                       "and `sofntsm control`")
 SHARED_BUS_HELP = ("INTERFACE:CHANNEL, the python-can bus shared with the other side: socketcan:vcan0, udp_multicast "
                    "(private network namespace only), virtual:NAME (within one process only)")
 
