@@ -140,3 +140,13 @@ def test_load_and_file_checks(odrive, tmp_path):
         with pytest.raises(DriveConfigError) as error:
             load_drive_config(path)
         assert error.value.key == key
+
+
+def test_the_dbc_written_by_bridge_dbc_keeps_the_layouts(odrive, database, tmp_path):
+    from bridge.dbc import main
+
+    out = tmp_path / "odrive.dbc"
+    assert main([str(ODRIVE_FILE), str(out)]) == 0
+    written = cantools.database.load_file(out)
+    assert sorted(layout(m) for m in written.messages) == sorted(layout(m) for m in database.messages)
+    assert len(written.messages) == 12  # six messages per axis
