@@ -96,7 +96,7 @@ class OdriveMaster(EstimateChecks):
         self.times = CycleTimes(self.period_s)
         self.traffic = BusTraffic()
         self.clamped_commands = 0
-        self._cyclic_start = time.monotonic()
+        self._cyclic_start = self._due = time.monotonic()
         n = self.n_joints
         self._turns, self._turns_s = [0.0] * n, [0.0] * n
         self._axis_error, self._axis_state = [0] * n, [cs.AXIS_STATE_UNDEFINED] * n
@@ -134,7 +134,7 @@ class OdriveMaster(EstimateChecks):
         self._started = True
         if self.mode == "realtime":
             freeze_collector()  # before the clock starts: a full collection takes tens of ms
-        self._cyclic_start = time.monotonic()
+        self._cyclic_start = self._due = time.monotonic()  # real time: when the next period's requests are due
 
     def _closed_loop(self, j: int) -> bool:
         return self._axis_state[j] == cs.AXIS_STATE_CLOSED_LOOP_CONTROL and self._axis_error[j] == cs.ERROR_NONE
@@ -173,12 +173,15 @@ class OdriveMaster(EstimateChecks):
         if self._stopped:
             raise SafeStop("the bus master is stopped (start() first)")
         if self.mode == "realtime":
-            due = self._cyclic_start + self._k * self.period_s
-            self._wait_until(due)
-            if time.monotonic() - due > self.period_s:
-                # late by more than a period (the master stalled): the requests catch up, each a
-                # deadline missed; simulated time stays one period per request, as the drives step
-                self.times.skipped_cycles += 1
+            late_s = time.monotonic() - self._due
+            if late_s > self.period_s:
+                # the master stalled: the schedule resumes from now, the slots lost counted as
+                # skipped; the virtual drives step one period per request, so simulated time lags
+                # the wall clock by the stall (a real ODrive holds its last torque meanwhile)
+                self.times.skipped_cycles += int(late_s / self.period_s)
+                self._due = time.monotonic()
+            self._wait_until(self._due)
+            self._due += self.period_s
         self._drain()
         sent = time.time()
         for msg in self._requests:

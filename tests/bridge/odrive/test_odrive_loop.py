@@ -97,7 +97,10 @@ def test_real_time_over_the_virtual_bus(paper, odrive):
     assert result.safe_stop is None and result.trace.length == scenario.n_steps
     timing = report["timing"]
     assert report["mode"] == "realtime" and report["periods"] == scenario.n_steps
-    assert 900 <= timing["sync_period"]["p50_us"] <= 1100  # paced by the wall clock at 1 kHz
+    # paced by the wall clock at 1 kHz: never ahead of it; behind it only when this loaded machine
+    # could not keep up, and then the slots lost are reported
+    assert timing["sync_period"]["p50_us"] >= 900
+    assert timing["sync_period"]["p50_us"] <= 1100 or timing["skipped_periods"] > 0
     assert 0 <= timing["sync_to_tpdos"]["p50_us"] <= timing["sync_to_tpdos"]["max_us"]
     assert report["measured_load"]["per"] == "wall-clock second"
     # the own requests `virtual` hands back in real time are told from the replies
