@@ -108,7 +108,8 @@ class VirtualDrives:
         self._watchdog_s = config.timing.watchdog_timeout_ms / 1e3
         self._heartbeat_s = config.timing.heartbeat_msg_rate_ms / 1e3
         self._next_heartbeat = time.monotonic()
-        self._running = False  # the plant was reset for this session
+        self._running = False  # the plant was reset (estimates are answered from then on)
+        self._left_closed_loop = False  # an axis left closed loop since the plant's reset
         self._was_closed_loop = False
         self._k = -1
         self._state: PlantState | None = None
@@ -200,11 +201,8 @@ class VirtualDrives:
         else:
             self.report.wire.malformed += 1  # calibration and the other states are not simulated
             return
-        if all(a.closed_loop for a in self.axes):
-            if not self._running:
-                self._start_simulation()
-        else:
-            self._running = self._running and any(a.closed_loop for a in self.axes)
+        if all(a.closed_loop for a in self.axes) and (not self._running or self._left_closed_loop):
+            self._start_simulation()  # a new session
 
     def _on_controller_mode(self, axis: _Axis, msg: can.Message) -> None:
         if not self._length_ok(msg, 8):
@@ -262,6 +260,7 @@ class VirtualDrives:
         self._k = 0
         self._answered.clear()
         self._running = self._was_closed_loop = True
+        self._left_closed_loop = False
         self._sample()
 
     def _advance(self) -> None:
@@ -291,6 +290,8 @@ class VirtualDrives:
 
     # --- faults and heartbeats -------------------------------------------------------------------
     def _idle(self, axis: _Axis) -> None:
+        if axis.closed_loop:
+            self._left_closed_loop = True  # closed loop again for all axes: a new session
         axis.state = cs.AXIS_STATE_IDLE
         axis.input_nm = 0.0
 

@@ -85,7 +85,8 @@ def test_a_silent_master_trips_the_axis_watchdog_and_a_restart_clears_it(paper, 
             periods(master, 1)
         master.start(0.0)  # a start is a reset: Clear_Errors, then closed loop again
         assert drives.errors() == [0, 0] and drives.states() == CLOSED
-        assert len(periods(master, 5)) == 5
+        first = periods(master, 5)[0]  # a new session: the plant reset at t = 0
+        assert first.t == 0.0 and np.allclose(first.q, [0.2, 2.1], rtol=0, atol=1e-6)
         master.close()
 
 
