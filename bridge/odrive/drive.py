@@ -242,6 +242,9 @@ class VirtualDrives:
         if axis.index in self._answered:  # a new period: step, then sample its end
             self._answered.clear()
             self._advance()
+            # also from here, so that the heartbeats keep up with a synchronous bus's sender even
+            # when the thread running check_watchdogs is starved (a loaded machine)
+            self._heartbeats_if_due(time.monotonic())
         self._answered.add(axis.index)
         turns, turns_s = self._wire_state
         msg_out = axis.estimates
@@ -308,6 +311,9 @@ class VirtualDrives:
         for a in self.axes:
             if a.closed_loop and now - a.fed > self._watchdog_s:
                 self._fault(a, cs.ERROR_WATCHDOG_TIMER_EXPIRED, f"no frame for {(now - a.fed) * 1e3:.0f} ms")
+        self._heartbeats_if_due(now)
+
+    def _heartbeats_if_due(self, now: float) -> None:
         if now >= self._next_heartbeat:
             self._send_heartbeats()
             self._next_heartbeat = max(self._next_heartbeat + self._heartbeat_s, now)

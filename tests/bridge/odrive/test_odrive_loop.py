@@ -74,9 +74,11 @@ def test_the_cli_runs_the_paper_over_odrive_within_1_percent_of_cia402(paper, tm
                                       "--out", str(out), "--rerun", "none"])
     assert dispatch(args) == EXIT_OK, capsys.readouterr().err
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["safe_stop"] is None and metrics["clamped_commands"] == 0
+    assert metrics["safe_stop"] is None and metrics["clamped_commands"] == 0, metrics["safe_stop"]
     assert metrics["bus"]["configured_load"]["frames_per_s"] == 6000
-    cia402 = run_on_bus(paper, paper.controller).metrics.to_dict()  # the default drive file: CiA 402
+    cia402_run = run_on_bus(paper, paper.controller)  # the default drive file: CiA 402
+    assert cia402_run.result.safe_stop is None, cia402_run.result.safe_stop
+    cia402 = cia402_run.metrics.to_dict()
     for joint, iae in cia402["iae"].items():
         assert abs(metrics["metrics"]["iae"][joint] - iae) <= 0.01 * iae, joint
 
