@@ -141,10 +141,13 @@ class OdriveMaster(EstimateChecks):
 
     def _wait_for_heartbeats(self, good: Callable[[int], bool], what: str, settle: bool = False) -> None:
         """Until every axis' heartbeat since now is good(j), within the start-up time-out. settle: a
-        heartbeat still not good two heartbeat periods after now is a refusal (the commands are in)."""
+        heartbeat still not good a while after the commands went out is a refusal: three heartbeat
+        periods, and at least 1 s (half the time-out if shorter), for a drive may send heartbeats
+        from before it took the commands waiting in its queue (a slow machine: QEMU TCG took 100s of ms)."""
         since = time.monotonic()
         deadline = since + self.startup_timeout_s
-        refused_after = since + 2 * self.config.timing.heartbeat_msg_rate_ms / 1e3
+        refused_after = since + max(3 * self.config.timing.heartbeat_msg_rate_ms / 1e3,
+                                    min(1.0, self.startup_timeout_s / 2))
         pending = set(range(self.n_joints))
         while pending:
             now = time.monotonic()
