@@ -11,7 +11,10 @@ Sources (both MIT, ODrive Robotics):
   Procedure_Result at bit 40 and Trajectory_Done_Flag at bit 48 (0.5.6 had error flags there),
   Clear_Errors with 1 byte Identify (0.5.6: no data), and 0.6's error bits (WATCHDOG_TIMER_EXPIRED
   = 0x01000000; 0.5.6: 0x800).
-tests/bridge/odrive/test_codec.py checks these against both.
+tests/bridge/odrive/test_codec.py checks these against both. That a Get_ message may be requested
+with a remote (RTR) frame, the drive answering with the same id, is ODrive's CAN protocol manual
+(docs.odriverobotics.com/v/latest/manual/can-protocol.html; 0.5's can_simple.cpp answers
+`msg.rtr || msg.len == 0`).
 
 All values little endian; floats IEEE 754 single precision."""
 

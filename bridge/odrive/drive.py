@@ -19,7 +19,11 @@ torque_limit_nm (counted); a non-finite one is refused (counted) and the axis ho
 Heartbeats (Axis_Error, Axis_State) go out every heartbeat_msg_rate_ms of wall clock. The virtual
 axes implement torque control only: closed loop is refused unless Set_Controller_Mode set
 TORQUE_CONTROL with PASSTHROUGH input. Frames are read by poll() in the caller's thread or handed
-to handle() by a synchronous bus (bridge.lockstep), as the CiA 402 drives are."""
+to handle() by a synchronous bus (bridge.lockstep), as the CiA 402 drives are.
+
+A virtual artefact: a request from any node is a period's start here (the plant steps on it), where
+a real ODrive only reads its estimate; a master sharing the bus with another requester would see
+the plant run ahead."""
 
 from __future__ import annotations
 
