@@ -3,8 +3,8 @@ direct loop in the same run.
 
     python benchmarks/bench_bus_loop.py [--repeats R] [--realtime-s S] [--drives FILE ...]
 
-Each drive file in turn (default: the CiA 402 one, bridge/drives/virtual_two_link.toml, and the
-MIT-mode one, bridge/drives/mit_two_link.toml); the protocol is the file's.
+Each drive file in turn (default: the shipped CiA 402, MIT-mode and ODrive CANSimple ones,
+bridge/drives/{virtual_two_link,mit_two_link,odrive_two_link}.toml); the protocol is the file's.
 
 Lockstep: R repeats of each, alternating, medians of the wall-clock time of run_loop (start-up
 over SDO included) and its ratio to the direct loop (with the same codec; the traces are checked
@@ -40,7 +40,7 @@ from core.scenario import load_scenario
 
 PAPER = os.path.join(os.path.dirname(__file__), "..", "scenarios", "paper.toml")
 DRIVES = [os.path.join(os.path.dirname(__file__), "..", "bridge", "drives", name)
-          for name in ("virtual_two_link.toml", "mit_two_link.toml")]
+          for name in ("virtual_two_link.toml", "mit_two_link.toml", "odrive_two_link.toml")]
 
 
 def timed_run(scenario, hardware):
