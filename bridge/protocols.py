@@ -42,7 +42,7 @@ class UnknownProtocolError(LookupError):
 
 class BusMaster(Protocol):
     """The controller side over one bus: a core.hardware.HardwareInterface (n_joints, start, read,
-    write, diagnostics, stop) that also reports its bus traffic."""
+    write, applied, diagnostics, events, stop) that also reports its bus traffic."""
 
     times: CycleTimes  # real time: the wall-clock times of each period (bridge.timing)
 

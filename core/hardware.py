@@ -39,6 +39,12 @@ class HardwareInterface(Protocol):
     def write(self, tau: np.ndarray) -> None:
         """Command joint torques (N m) for the current period; in lockstep this advances the plant."""
 
+    def applied(self) -> np.ndarray | None:
+        """The joint torques (N m) the actuators apply over the period the last write() commanded:
+        that command after the hardware's own clamp and quantization, or with "next_period" actuation
+        the previous period's (zero for the first period); None where the hardware cannot tell. Called
+        after write(); the array is not changed afterwards (the run loop records it as `tau_applied`)."""
+
     def diagnostics(self) -> dict[str, np.ndarray | float]:
         """What the plant side knows that a controller must not use (true state, disturbance, ...),
         at the current sampling instant, for traces; empty where the hardware cannot tell. A
@@ -163,6 +169,9 @@ class DirectHardware:
         except PlantError as error:  # a diverged or failed plant: the period is not complete, as a drive faults
             raise SafeStop(f"t = {t:.6f} s: the plant FMU failed: {error}") from error
         self._k += 1
+
+    def applied(self) -> np.ndarray:
+        return self._applied
 
     def diagnostics(self) -> dict[str, np.ndarray | float]:
         return plant_diagnostics(self._state)

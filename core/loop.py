@@ -15,6 +15,11 @@ from core.hardware import HardwareInterface, SafeStop
 from core.trace import Trace
 
 
+# the trace signal of the torque the actuators applied (N m, HardwareInterface.applied), where the
+# hardware can tell; `tau` is the controller's command
+APPLIED_TORQUE = "tau_applied"
+
+
 @dataclass
 class RunResult:
     trace: Trace
@@ -64,7 +69,9 @@ class GridReference:
 
 def run_loop(controller: Controller, hardware: HardwareInterface, reference: Reference, period_s: float,
              n_steps: int, t0: float = 0.0, on_step: Callable[[int], None] | None = None) -> RunResult:
-    """Run n_steps control periods from t0 (s). A SafeStop (from the hardware or the torque check)
+    """Run n_steps control periods from t0 (s), recording per period the measured state, the reference,
+    the command `tau`, the applied torque `tau_applied` (where the hardware tells it), the hardware's
+    diagnostics and the controller's signals. A SafeStop (from the hardware or the torque check)
     ends the run in the safe state with the trace kept up to the last complete period. Signals of
     the same name from the loop, the hardware and the controller are a SignalClash, raised at the
     first period before any torque is written, the hardware stopped."""
@@ -84,10 +91,13 @@ def run_loop(controller: Controller, hardware: HardwareInterface, reference: Ref
                       "qdot_desired": desired.qd, "tau": tau}
             diagnostics, signals = hardware.diagnostics(), controller.signals()
             if not k:  # the names are fixed from the first period on: none may overwrite another
-                _check_signal_names(values, diagnostics, signals)
+                _check_signal_names({**values, APPLIED_TORQUE: None}, diagnostics, signals)
             values.update(diagnostics)
             values.update(signals)
             hardware.write(tau)
+            applied = hardware.applied()
+            if applied is not None:
+                values[APPLIED_TORQUE] = applied
             trace.record(k, values)
             if on_step is not None:
                 on_step(k)

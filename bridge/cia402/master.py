@@ -5,7 +5,8 @@ torque, PDO maps, heartbeat producer; NMT start; the enable sequence, with fault
 drive is in fault). read() serves one SYNC period: in lockstep it sends the SYNC itself and waits
 for every joint's TPDOs; in real time the SYNC comes from a periodic send task (the kernel's BCM
 on socketcan) and read() serves the newest complete period. write(tau) sends the RPDOs (controlword
-"enable operation" + target torque per mille).
+"enable operation" + target torque per mille, clamped to max torque 0x6072 and counted); applied()
+is the torque the drives apply from them.
 
 Faults end the run in the safe state: a SafeStop with a clear message when a joint's TPDOs are
 missing past their timeout, a heartbeat is lost or reports a state other than OPERATIONAL, a drive
@@ -95,9 +96,10 @@ class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
         self.wire = WireCounters()
         self.times = CycleTimes(self.period_s)
         self.traffic = BusTraffic()
-        # periods whose TPDOs had a drive's "internal limit active" (statusword bit 11): the torque
-        # commanded the period before was clamped to the drive's max torque
+        # periods whose torque command the master clamped to max torque (write), or whose TPDOs had a
+        # drive's "internal limit active" (statusword bit 11: a drive clamped the period before's on its own)
         self.clamped_commands = 0
+        self._applied = self._pending = np.zeros(self.n_joints)  # N m: applied, and sent for the next SYNC
         self._cyclic_start = time.monotonic()
         self._tpdo_seen: dict[int, float] = {}  # real time: cob_id -> when it last came (monotonic)
         self._statusword = [0] * self.n_joints
@@ -200,7 +202,11 @@ class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
         values = tau.tolist() if isinstance(tau, np.ndarray) else [float(x) for x in tau]
         if not all(map(math.isfinite, values)):
             check_torque(np.asarray(values), self._t())  # raises: a non-finite torque never reaches the wire
-        wire = self.codec.torque_to_wire(values)
+        # the master's own clamp to max torque 0x6072 as it configured it (the scenario's limit within
+        # the drive file's): no target over the limit goes on the wire, whatever a drive would do with it
+        wire, clamped = self.codec.limit_torque(self.codec.torque_to_wire(values))
+        if any(clamped):
+            self.clamped_commands += 1
         for j, (layout, cw_at, tau_at) in enumerate(self._rpdo_layouts):
             values = [0] * len(layout.objects)
             values[cw_at], values[tau_at] = cia402.CW_ENABLE_OPERATION, wire[j]
@@ -209,8 +215,19 @@ class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
             msg.dlc = layout.length
             self._send(msg)
         self.times.rpdos_out.append(time.time())
+        # what the drives apply from these targets (bridge.cia402.drive): over this period, or from the next SYNC on
+        commanded = self.codec.torque_from_wire(wire)
+        if self.actuation == "immediate":
+            self._applied = commanded
+        else:
+            self._applied, self._pending = self._pending, commanded
         if self.mode == "lockstep":
             self._k += 1
+
+    def applied(self) -> np.ndarray:
+        """The torques (N m) the drives apply over the period just written, from the targets on the wire
+        (in real time: if the RPDOs reach the drives before the next SYNC; a late period is a deadline miss)."""
+        return self._applied
 
     def _send(self, msg: can.Message) -> None:
         try:

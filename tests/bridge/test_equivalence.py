@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import dataclasses
 
+import can
+import cantools
 import numpy as np
 
 from bridge.cia402.codec import Cia402Codec
+from bridge.cia402.dbc import SHIPPED_DBC
 from bridge.inprocess import InProcessBus, virtual_bus_hardware
 from tests.bridge.conftest import assert_traces_identical, run, run_direct
 
@@ -43,21 +46,39 @@ def test_noise_and_next_period_actuation_are_identical_too(paper_noise, config):
     assert not np.array_equal(actual.trace["q"], actual.trace["q_true"])  # the noise is there
 
 
-def test_over_limit_torque_is_clamped_counted_and_identical(paper, config):
-    """A scenario torque limit lowers the drives' max torque 0x6072; the drive clamps and counts."""
+def test_over_limit_torque_is_clamped_by_the_master_counted_and_identical(paper, config, tmp_path):
+    """A scenario torque limit lowers the drives' max torque 0x6072, and the master clamps to it
+    itself: no RPDO on the wire (the CAN log, decoded with the DBC) carries a target over the limit,
+    the drives have nothing left to clamp, and the master counts the clamped periods as the direct
+    loop does; both record the torque applied."""
     scenario = dataclasses.replace(paper.with_duration(0.5), torque_limit_nm=(20.0, 8.0))
     expected = run_direct(scenario, config)
-    with InProcessBus(scenario, config) as setup:
+    log = tmp_path / "limited.log"
+    with InProcessBus(scenario, config, can_log=log) as setup:
         actual = run(scenario, setup.master)
         setup.master.close()  # the last RPDO reaches the drives
-        clamped = setup.drives.report.clamped
+        drives_clamped = setup.drives.report.clamped
         max_torque = [setup.drives._od_value(jt.node, 0x6072) for jt in setup.drives.joints]
-    assert_traces_identical(expected, actual)
-    codec = Cia402Codec(config.joints)
-    wire = np.array([codec.torque_to_wire(tau) for tau in actual.trace["tau"]])
+        master_clamped = setup.master.clamped_commands
+    assert_traces_identical(expected, actual)  # tau_applied included
     limit = np.floor(np.array([20.0, 8.0]) * 1000 / np.array([j.rated_joint_torque_nm for j in config.joints]))
     assert max_torque == limit.tolist()  # 0x6072 as the master configured it: 666 and 400 per mille
-    over = (np.abs(wire) > limit).sum(axis=0)
-    assert over.min() > 0, "the limit must bite in this test"
-    assert clamped == over.tolist()
-    assert expected.clamped_commands == np.any(np.abs(wire) > limit, axis=1).sum()
+    codec = Cia402Codec(config.joints)
+    commanded = np.array([codec.torque_to_wire(tau) for tau in actual.trace["tau"]])
+    over = np.abs(commanded) > limit
+    assert over.sum(axis=0).min() > 0, "the limit must bite in this test"
+    assert master_clamped == expected.clamped_commands == over.any(axis=1).sum()
+    assert drives_clamped == [0, 0]
+
+    db = cantools.database.load_file(SHIPPED_DBC)
+    targets = {name: [] for name in ("shoulder", "elbow")}
+    for msg in can.LogReader(str(log)):
+        if msg.arbitration_id in (0x201, 0x202):  # RPDO1 of nodes 1 and 2
+            message = db.get_message_by_frame_id(msg.arbitration_id)
+            name = message.name.removeprefix("RPDO1_")
+            targets[name].append(message.decode(msg.data, scaling=False)[f"{name}_target_torque"])
+    on_wire = np.array([targets["shoulder"][:actual.trace.length], targets["elbow"][:actual.trace.length]]).T
+    assert np.all(np.abs(on_wire) <= limit)  # none over the limit
+    assert np.array_equal(on_wire, np.clip(commanded, -limit, limit))  # the commands, clamped
+    # the torque the drives apply is what they were sent, decoded: the trace's tau_applied
+    np.testing.assert_array_equal(actual.trace["tau_applied"], [codec.torque_from_wire(w) for w in on_wire])

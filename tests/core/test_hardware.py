@@ -63,3 +63,23 @@ def test_plant_events_keep_severity_and_drop_only_a_leading_time():
                 PlantMessage(3.0, "warning", "logStatusWarning", "clipped at t = 3 s: ok")]
     assert plant_events(messages) == [Event(2.0, "load change, m2 = 2 kg", "info"),
                                       Event(3.0, "clipped at t = 3 s: ok", "warning")]
+
+
+@pytest.mark.parametrize("actuation", ["immediate", "next_period"])
+def test_applied_is_the_clamped_command_the_plant_is_stepped_with(actuation):
+    """applied(): what the plant integrates over the period just written, after the torque limit, and
+    with next_period actuation the period before's command (zero first)."""
+    plant = ThreeJointPlant()
+    hardware = DirectHardware(plant, 1e-3, measurement_from_spec({}, 3), np.array([1.0, 1.0, 1.0]), actuation)
+    hardware.start(0.0)
+    commands = [np.array([0.5, 2.0, -3.0]), np.array([0.25, -0.5, 0.75])]
+    applied = []
+    for tau in commands:
+        before = plant.q.copy()
+        hardware.write(tau)
+        applied.append(hardware.applied().copy())
+        np.testing.assert_allclose((plant.q - before) / 1e-3, applied[-1])  # what the plant was stepped with
+    clamped = [np.array([0.5, 1.0, -1.0]), commands[1]]
+    expected = clamped if actuation == "immediate" else [np.zeros(3), clamped[0]]
+    np.testing.assert_array_equal(applied, expected)
+    assert hardware.clamped_commands == 1

@@ -63,12 +63,14 @@ def test_non_finite_torque_stops_the_run_before_the_plant_sees_it():
     assert [(event.text.startswith("safe stop"), event.severity) for event in result.events][-1:] == [(True, "error")]
 
 
-def test_torque_over_the_limit_is_clamped_and_counted():
+def test_torque_over_the_limit_is_clamped_counted_and_traced_as_applied():
     with RecordingPlant() as plant:
         hardware = DirectHardware(plant, 1e-3, Identity(), torque_limit_nm=np.array([10.0, 10.0]))
-        run_loop(FailingController(fail_at=10**9), hardware, StillReference(), 1e-3, 50)
+        result = run_loop(FailingController(fail_at=10**9), hardware, StillReference(), 1e-3, 50)
     assert hardware.clamped_commands == 50
     np.testing.assert_array_equal(plant.torques[0], [10.0, 5.0])
+    np.testing.assert_array_equal(result.trace["tau_applied"], plant.torques)  # what the plant got, each period
+    assert np.all(result.trace["tau"] == [20.0, 5.0])  # the command, as the controller gave it
 
 
 class ClashingController(FailingController):
@@ -80,7 +82,8 @@ class ClashingController(FailingController):
         return {"s": np.zeros(2), self.signal: np.ones(2)}
 
 
-@pytest.mark.parametrize("signal, source", [("tau", "measured"), ("q", "measured"), ("q_true", "hardware"),
+@pytest.mark.parametrize("signal, source", [("tau", "measured"), ("q", "measured"), ("tau_applied", "measured"),
+                                            ("q_true", "hardware"),
                                             ("m2_actual", "hardware")])
 def test_a_controller_signal_may_not_overwrite_a_measured_or_hardware_one(signal, source):
     with RecordingPlant() as plant:

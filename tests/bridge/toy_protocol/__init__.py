@@ -74,9 +74,11 @@ class ToyMaster:
         self._diagnostics, self._events = diagnostics, events
         self._reply_index = {j.reply_id: i for i, j in enumerate(config.joints)}
         self._t0, self._k = 0.0, 0
+        self._applied = np.zeros(self.n_joints)
 
     def start(self, t0: float) -> None:
         self._t0, self._k = t0, 0
+        self._applied = np.zeros(self.n_joints)
         self.bus.send(can.Message(arbitration_id=START_ID, data=START.pack(t0), is_extended_id=False))
 
     def read(self) -> JointSample:
@@ -99,7 +101,11 @@ class ToyMaster:
         check_torque(tau, self._t0 + self._k * self.period_s)
         for joint, value in zip(self.config.joints, tau.tolist()):
             self.bus.send(can.Message(arbitration_id=joint.request_id, data=REQUEST.pack(value), is_extended_id=False))
+        self._applied = np.array(_f32(tau))  # the drives step the plant with the float32 they unpack
         self._k += 1
+
+    def applied(self) -> np.ndarray:
+        return self._applied
 
     def diagnostics(self) -> dict:
         return self._diagnostics() if self._diagnostics is not None else {}
