@@ -1,5 +1,9 @@
 """Performance indices of a run, per joint, over the sampled interval [t_0, t_f] (Yi & Zhai 2019, Table 4).
 
+ISV integrates the torque the actuators applied (the trace's `tau_applied`: after a drive's clamp and
+quantization, one period late with next_period actuation) where the hardware tells it, else the
+commanded `tau`; RunMetrics.isv_signal says which. Peak |τ| and chattering are of the command.
+
 Integrals use the trapezoid rule on the samples. A torque held constant over each control period
 (zero-order hold) would be integrated exactly by the left rectangle rule instead; the two differ by
 O(dt) per torque jump, which is below the precision the paper's table reports.
@@ -12,6 +16,9 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 from numpy.typing import ArrayLike
+
+from core.loop import APPLIED_TORQUE
+from core.trace import Trace
 
 # The last sample of an RMS window may sit a rounding error below t_f − window; this fraction of the
 # window keeps it in.
@@ -31,9 +38,14 @@ class JointMetrics:
     rms_error_rad: float | None = None  # RMS of e over the samples in the last rms_window_s, if asked for
 
 
+COMMANDED, APPLIED = "tau", APPLIED_TORQUE  # the trace signals ISV can integrate
+_ISV_OF = {COMMANDED: "the commanded torque (tau)", APPLIED: "the torque the actuators applied (tau_applied)"}
+
+
 @dataclass(frozen=True)
 class RunMetrics:
     joints: tuple[JointMetrics, ...]
+    isv_signal: str = COMMANDED  # the torque ISV integrates: APPLIED or COMMANDED
 
     @property
     def n_joints(self) -> int:
@@ -50,29 +62,33 @@ class RunMetrics:
 
 
 def compute_metrics(
-    t_s: ArrayLike, e_rad: ArrayLike, tau_nm: ArrayLike, *, rms_window_s: float | None = None
+    t_s: ArrayLike, e_rad: ArrayLike, tau_nm: ArrayLike, *, rms_window_s: float | None = None,
+    tau_applied_nm: ArrayLike | None = None,
 ) -> RunMetrics:
     """Indices from samples: t (s, shape (N,), increasing), tracking error e = q − q_d (rad, shape (N, n)),
-    torque τ (N m, shape (N, n)). ITAE weighs by t itself, so t should start at the run's t = 0."""
+    commanded torque τ (N m, shape (N, n)) and, if known, the torque applied (N m, same shape), which
+    ISV then integrates. ITAE weighs by t itself, so t should start at the run's t = 0."""
     t = np.asarray(t_s, dtype=float)
     e = np.asarray(e_rad, dtype=float)
     tau = np.asarray(tau_nm, dtype=float)
+    applied = tau if tau_applied_nm is None else np.asarray(tau_applied_nm, dtype=float)
     if t.ndim != 1 or t.size < 2:
         raise ValueError(f"t must be 1-D with at least 2 samples, got shape {t.shape}")
     if np.any(np.diff(t) <= 0):
         raise ValueError("t must be strictly increasing")
-    for name, values in (("e", e), ("tau", tau)):
+    for name, values in (("e", e), ("tau", tau), ("tau_applied", applied)):
         if values.ndim != 2 or values.shape[0] != t.size:
             raise ValueError(f"{name} must have shape (len(t), n_joints) = ({t.size}, n), got {values.shape}")
-    if e.shape != tau.shape:
-        raise ValueError(f"e and tau must have the same shape, got {e.shape} and {tau.shape}")
+    if not e.shape == tau.shape == applied.shape:
+        raise ValueError(f"e, tau and tau_applied must have the same shape, got {e.shape}, {tau.shape} and "
+                         f"{applied.shape}")
 
     abs_e = np.abs(e)
     duration = t[-1] - t[0]
     # numpy's own trapezoid: scipy.integrate's is the same rule and costs ~0.35 s of import per run
     iae = np.trapezoid(abs_e, t, axis=0)
     itae = np.trapezoid(t[:, None] * abs_e, t, axis=0)
-    isv = np.trapezoid(tau**2, t, axis=0)
+    isv = np.trapezoid(applied**2, t, axis=0)
     peak = np.max(np.abs(tau), axis=0)
     chattering = np.sum(np.abs(np.diff(tau, axis=0)), axis=0) / duration
     rms: list[float | None] = [None] * e.shape[1]
@@ -94,8 +110,27 @@ def compute_metrics(
                 rms_error_rad=None if rms[j] is None else float(rms[j]),
             )
             for j in range(e.shape[1])
-        )
+        ),
+        COMMANDED if tau_applied_nm is None else APPLIED,
     )
+
+
+def trace_metrics(trace: Trace, *, rms_window_s: float | None = None) -> RunMetrics:
+    """A run's indices from its trace: the error of the true state where the trace has it (q_true, a
+    simulated plant), else of the measured one; ISV of tau_applied where the trace has it, else of tau."""
+    q = trace["q_true"] if "q_true" in trace else trace["q"]
+    applied = trace[APPLIED] if APPLIED in trace else None
+    return compute_metrics(trace["t"], q - trace["q_desired"], trace["tau"], rms_window_s=rms_window_s,
+                           tau_applied_nm=applied)
+
+
+def isv_caption(metrics_by_controller: Mapping[str, RunMetrics]) -> str:
+    """The line under a table that says which torque its ISV integrates."""
+    which = sorted({metrics.isv_signal for metrics in metrics_by_controller.values()})
+    if len(which) == 1:
+        return f"ISV: ∫ τ² dt of {_ISV_OF[which[0]]}"
+    rows = [f"{name}: {_ISV_OF[metrics.isv_signal]}" for name, metrics in metrics_by_controller.items()]
+    return "ISV: ∫ τ² dt of " + "; ".join(rows)
 
 
 # Columns of the comparison table, as in the paper's Table 4, with the units of the integrals as defined.
@@ -130,7 +165,8 @@ def marked_names(names: Iterable[str], marks: Mapping[str, str] | None) -> tuple
 
 def format_table(metrics_by_controller: dict[str, RunMetrics], marks: Mapping[str, str] | None = None) -> str:
     """Plain-text comparison laid out like the paper's Table 4: one row per controller, columns IAE, ITAE,
-    ISV, each split per joint. marks: a note per controller (see marked_names), printed under the table."""
+    ISV, each split per joint. Under it, which torque ISV integrates (isv_caption), and marks: a note per
+    controller (see marked_names)."""
     n = _common_joint_count(metrics_by_controller)
     shown, notes = marked_names(metrics_by_controller, marks)
 
@@ -154,7 +190,7 @@ def format_table(metrics_by_controller: dict[str, RunMetrics], marks: Mapping[st
         line("Joints", [label.rjust(width) for _ in _TABLE_COLUMNS for label in joint_labels]),
     ]
     lines += [line(shown[name], [cell.rjust(width) for cell in row]) for name, row in cells.items()]
-    return "\n".join(lines + notes)
+    return "\n".join(lines + [isv_caption(metrics_by_controller)] + notes)
 
 
 def format_markdown_table(
@@ -163,8 +199,8 @@ def format_markdown_table(
 ) -> str:
     """The comparison as a Markdown (GFM) table in the paper's Table 4 layout: a header row with each
     index title over its joint columns, a "Joints" row, then one row per controller. indices:
-    (JointMetrics field, title) pairs, Table 4's IAE, ITAE, ISV unless given. marks: a note per
-    controller (see marked_names), as footnotes below the table."""
+    (JointMetrics field, title) pairs, Table 4's IAE, ITAE, ISV unless given. Below it, with ISV among
+    them, which torque ISV integrates (isv_caption), and marks: a note per controller (see marked_names)."""
     n = _common_joint_count(metrics_by_controller)
     shown, notes = marked_names(metrics_by_controller, marks)
 
@@ -183,5 +219,7 @@ def format_markdown_table(
             values = [getattr(joint, field_name) for joint in metrics.joints]
             cells += ["—" if value is None else f"{value:.5g}" for value in values]
         lines.append(row([shown[name], *cells]))
+    if any(field_name == "isv" for field_name, _ in indices):
+        notes = [isv_caption(metrics_by_controller), *notes]
     # the notes below the table, one a line (a Markdown hard break: two trailing spaces)
     return "\n".join(lines + ([""] + [note + "  " for note in notes] if notes else []))

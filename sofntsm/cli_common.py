@@ -184,6 +184,7 @@ def format_run_metrics(metrics: dict) -> str:
 
 def report_run(command: str, run, bus_label: str, out_dir: Path) -> int:
     """A finished run on stdout (summary, metrics, events, bus report, where it went); its exit code."""
+    from core.metrics import isv_caption
     from sofntsm.run import run_summary
 
     summary = run_summary(run)
@@ -191,6 +192,7 @@ def report_run(command: str, run, bus_label: str, out_dir: Path) -> int:
           f"{run.wall_time_s:.2f} s ({run.real_time_factor:.1f}x real time)")
     if summary["metrics"]:
         print(format_run_metrics(summary["metrics"]))
+        print(isv_caption({run.controller: run.metrics}))
     for event in run.result.events:
         print(f"  t = {event.t_s:.3f} s: {event.text}")
     if run.bus_report:

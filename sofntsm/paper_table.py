@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
-from core.metrics import RunMetrics, marked_names
+from core.metrics import RunMetrics, isv_caption, marked_names
 from sofntsm.table_marks import comparison_marks
 
 # {controller: {index: (joint 1, joint 2)}}, the paper's Table 4
@@ -76,7 +76,7 @@ def format_side_by_side(metrics_by_controller: Mapping[str, RunMetrics], marks: 
     # controller and index left-aligned, the numbers right-aligned
     lines = [_GAP.join(text.ljust(w) if k < 2 else text.rjust(w) for k, (text, w) in enumerate(zip(row, widths)))
              .rstrip() for row in [header, *body]]
-    return "\n".join([_title(duration_s), *lines, *notes])
+    return "\n".join([_title(duration_s), *lines, isv_caption(metrics_by_controller), *notes])
 
 
 def format_side_by_side_markdown(metrics_by_controller: Mapping[str, RunMetrics],
@@ -94,7 +94,8 @@ def format_side_by_side_markdown(metrics_by_controller: Mapping[str, RunMetrics]
              row(["---", "---"] + ["---:"] * (3 * n))]
     lines += [row([shown[name], title, *(text for cell in cells for text in cell)])
               for name, title, cells in _rows(metrics_by_controller)]
-    return "\n".join(lines + ([""] + [note + "  " for note in notes] if notes else []))
+    notes = [isv_caption(metrics_by_controller), *notes]
+    return "\n".join(lines + [""] + [note + "  " for note in notes])
 
 
 def _title(duration_s: float | None) -> str:

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from core.events import Event
-from core.metrics import JointMetrics, RunMetrics, format_markdown_table
+from core.metrics import APPLIED, COMMANDED, JointMetrics, RunMetrics, format_markdown_table
 from sofntsm import paper_table
 from sofntsm.figures import (COMPARISON_FIGURES, GHOST_COLOR, PAPER_FIGURES, UNITS, Figure, component_labels,
                              controller_color, event_rows, figure_panels, series_colors, series_name,
@@ -149,8 +149,10 @@ def _is_number(cell: str) -> bool:
     return True
 
 
-def _metrics_from_dict(table: Mapping[str, Mapping[str, float | None]] | None) -> RunMetrics | None:
-    """RunMetrics.to_dict() read back; a null value (non-finite in the run) becomes NaN."""
+def _metrics_from_dict(table: Mapping[str, Mapping[str, float | None]] | None,
+                       isv_signal: str | None = None) -> RunMetrics | None:
+    """RunMetrics.to_dict() read back; a null value (non-finite in the run) becomes NaN. isv_signal:
+    metrics.json's, none in a folder written before ISV could be of the applied torque (then tau)."""
     if not table:
         return None
     n = len(next(iter(table.values())))
@@ -162,7 +164,7 @@ def _metrics_from_dict(table: Mapping[str, Mapping[str, float | None]] | None) -
                 value = table[field.name].get(f"joint{j}")
                 values[field.name] = math.nan if value is None else float(value)
         joints.append(JointMetrics(**values))
-    return RunMetrics(tuple(joints))
+    return RunMetrics(tuple(joints), isv_signal or COMMANDED)
 
 
 def read_summary(path: Path) -> dict:
@@ -189,6 +191,8 @@ def read_summary(path: Path) -> dict:
         if not (isinstance(event, dict) and isinstance(event.get("t_s"), (int, float))
                 and isinstance(event.get("text"), str)):
             raise RunFolderError(path, f"events[{k}]: not an event {{\"t_s\": s, \"text\": ...}}")
+    if summary.get("isv_signal") not in (None, COMMANDED, APPLIED):
+        raise RunFolderError(path, f"isv_signal: {summary['isv_signal']!r} is not what sofntsm writes there")
     metrics = summary.get("metrics") or {}
     for index, joints in metrics.items():
         if not (isinstance(joints, dict) and joints
@@ -205,7 +209,7 @@ def read_run(run_dir: Path) -> RunData:
         raise RunFolderError(run_dir, f"{SUMMARY_FILE} but no trace ({' or '.join(TRACE_FILES)})")
     summary = read_summary(run_dir / SUMMARY_FILE)
     return RunData(controller=summary.get("controller", run_dir.name), scenario=summary.get("scenario", ""),
-                   signals=read_trace(run_dir), metrics=_metrics_from_dict(summary.get("metrics")),
+                   signals=read_trace(run_dir), metrics=_metrics_from_dict(summary.get("metrics"), summary.get("isv_signal")),
                    events=[Event(float(e["t_s"]), e["text"], e.get("severity", "info")) for e in summary.get("events", [])], summary=summary)
 
 

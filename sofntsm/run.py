@@ -19,7 +19,7 @@ from core.hardware import DirectHardware, HardwareInterface
 from core.plant_setup import configure_plant
 from core.events import Event
 from core.loop import GridReference, RunResult, run_loop
-from core.metrics import RunMetrics, compute_metrics
+from core.metrics import RunMetrics, trace_metrics
 from core.scenario import Scenario, ScenarioError
 from sofntsm.outputs import staged_folder
 
@@ -58,10 +58,7 @@ def run_with_hardware(scenario: Scenario, controller_name: str, hardware: Hardwa
     result = run_loop(controller, hardware, reference, scenario.period_s, scenario.n_steps, on_step=on_step)
     wall_time_s = time.perf_counter() - started
     trace = result.trace
-    metrics = None
-    if trace.length >= 2:
-        e = trace["q_true"] - trace["q_desired"] if "q_true" in trace else trace["q"] - trace["q_desired"]
-        metrics = compute_metrics(trace["t"], e, trace["tau"])
+    metrics = trace_metrics(trace) if trace.length >= 2 else None
     return CompletedRun(scenario, controller_name, result, metrics, wall_time_s,
                         getattr(hardware, "clamped_commands", 0))
 
@@ -146,6 +143,7 @@ def run_summary(run: CompletedRun) -> dict:
         "events": [event._asdict() for event in run.result.events],
         "wall_time_s": run.wall_time_s,
         "metrics": _finite_or_none(run.metrics.to_dict()) if run.metrics else None,
+        "isv_signal": run.metrics.isv_signal if run.metrics else None,  # the torque ISV integrates
         "bus": run.bus_report,
     }
 

@@ -16,7 +16,8 @@ def run_note(summary: Mapping) -> str | None:
     if clamped:
         duration_s, period_s = summary.get("duration_s"), summary.get("period_s")
         of = f" of {round(duration_s / period_s)}" if duration_s and period_s else ""
-        parts.append(f"torque clamped to the limit in {clamped}{of} periods (ISV is of the commanded torque)")
+        isv_of = "applied" if summary.get("isv_signal") == "tau_applied" else "commanded"
+        parts.append(f"torque clamped to the limit in {clamped}{of} periods (ISV is of the {isv_of} torque)")
     return "; ".join(parts) or None
 
 

@@ -5,7 +5,8 @@ import re
 import numpy as np
 import pytest
 
-from core.metrics import JointMetrics, RunMetrics, compute_metrics, format_table
+from core.metrics import JointMetrics, RunMetrics, compute_metrics, format_table, isv_caption, trace_metrics
+from core.trace import Trace
 
 DT = 1e-3  # s
 
@@ -105,8 +106,9 @@ def test_format_table_lays_out_rows_per_controller_and_columns_per_index_and_joi
         }
     )
     lines = table.splitlines()
-    assert len(lines) == 4
-    header, joints, proposed, boukattaya = lines
+    assert len(lines) == 5
+    header, joints, proposed, boukattaya, caption = lines
+    assert caption == "ISV: ∫ τ² dt of the commanded torque (tau)"  # no applied torque given
     assert header.index("IAE") < header.index("ITAE") < header.index("ISV")
     assert joints.split()[0] == "Joints"
     assert joints.count("Joint 1") == 3 and joints.count("Joint 2") == 3
@@ -123,3 +125,30 @@ def test_format_table_lays_out_rows_per_controller_and_columns_per_index_and_joi
 def test_format_table_rejects_mixed_joint_counts():
     with pytest.raises(ValueError):
         format_table({"a": RunMetrics((joint(1, 1, 1),)), "b": RunMetrics((joint(1, 1, 1), joint(1, 1, 1)))})
+
+
+def test_isv_is_of_the_applied_torque_where_it_is_given_peak_and_chattering_of_the_command():
+    t = times(1.0)
+    commanded = columns(np.full(t.size, 4.0), np.full(t.size, 1.0))
+    applied = np.minimum(commanded, 2.0)  # a drive's clamp at 2 N m
+    run = compute_metrics(t, np.zeros_like(commanded), commanded, tau_applied_nm=applied)
+    assert [joint.isv for joint in run.joints] == pytest.approx([4.0, 1.0], rel=1e-12)  # ∫ 2² dt, ∫ 1² dt
+    assert run.joints[0].peak_torque_nm == 4.0
+    assert run.isv_signal == "tau_applied" and compute_metrics(t, applied, applied).isv_signal == "tau"
+    with pytest.raises(ValueError, match="tau_applied must have shape"):
+        compute_metrics(t, commanded, commanded, tau_applied_nm=applied[:-1])
+
+
+def test_trace_metrics_take_the_applied_torque_and_the_true_state_where_the_trace_has_them():
+    t = times(0.1)
+    trace = Trace(t.size)
+    for k, tk in enumerate(t):
+        trace.record(k, {"t": tk, "q": np.array([0.5]), "q_desired": np.array([0.0]), "tau": np.array([3.0]),
+                         "q_true": np.array([0.25]), "tau_applied": np.array([1.0])})
+    run = trace_metrics(trace)
+    assert run.isv_signal == "tau_applied" and run.joints[0].isv == pytest.approx(0.1, rel=1e-12)
+    assert run.joints[0].iae == pytest.approx(0.025, rel=1e-12)  # of q_true
+    both = {"a": run, "b": RunMetrics(run.joints)}
+    assert isv_caption({"a": run}) == "ISV: ∫ τ² dt of the torque the actuators applied (tau_applied)"
+    assert isv_caption(both) == ("ISV: ∫ τ² dt of a: the torque the actuators applied (tau_applied); "
+                                 "b: the commanded torque (tau)")

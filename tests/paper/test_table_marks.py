@@ -50,6 +50,8 @@ def test_run_note_names_the_clamp_count_and_the_stop_reason():
     clean = {"clamped_commands": 0, "safe_stop": None, "duration_s": 5.0, "period_s": 1e-3}
     assert run_note(clean) is None
     assert "in 81 of 5000 periods" in run_note({**clean, "clamped_commands": 81})
+    assert "(ISV is of the applied torque)" in run_note({**clean, "clamped_commands": 1, "isv_signal": "tau_applied"})
+    assert "(ISV is of the commanded torque)" in run_note({**clean, "clamped_commands": 1, "isv_signal": "tau"})
     stopped = run_note({**clean, "safe_stop": "t = 0.1 s: heartbeat lost"})
     assert "safe state" in stopped and "heartbeat lost" in stopped
     assert comparison_marks({"a": clean, "b": {**clean, "clamped_commands": 1}}).keys() == {"b"}

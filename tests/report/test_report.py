@@ -193,7 +193,8 @@ def test_markdown_table_has_table_4s_layout():
         return RunMetrics(tuple(JointMetrics(iae=v, itae=2 * v, isv=3 * v, peak_torque_nm=0, final_error_rad=0,
                                              chattering_nm_per_s=0) for v in values))
     text = format_markdown_table({"sofntsm": run(0.125, 0.5), "mobayen": run(1.5, 7.25)})
-    lines = text.splitlines()
+    lines = [line for line in text.splitlines() if line.startswith("|")]
+    assert text.splitlines()[len(lines):] == ["", "ISV: ∫ τ² dt of the commanded torque (tau)  "]  # below it
     cells = [[cell.strip() for cell in re.split(r"(?<!\\)\|", line)[1:-1]] for line in lines]
     assert len({len(row) for row in cells}) == 1  # GFM: every row as wide as the header
     assert cells[0][0] == "Controllers" and cells[0][1].startswith("IAE") and cells[0][3].startswith("ITAE")
