@@ -1,9 +1,8 @@
 """How far the torque the drives apply is from the torque the controller commands, per controller, on a
-scenario in lockstep over the virtual CAN bus: the drives quantize the target torque to per mille of
-the rated torque and clamp it to their max torque 0x6072 (bridge/drives/virtual_two_link.toml). The
-trace records the commanded torque (the indices use it); the applied torque follows from it through
-the drives' codec, since actuation is immediate and the bus loop equals the direct loop with that codec
-(tests/bridge/test_equivalence.py).
+scenario in lockstep over the virtual CAN bus: the master quantizes the target torque to per mille of
+the rated torque and clamps it to the drives' max torque 0x6072 (bridge/drives/virtual_two_link.toml,
+lowered by a scenario's torque limit). The trace has both: `tau` commanded, `tau_applied` applied (ISV
+integrates the latter); the direct loop's ISV beside them has no drive in between.
 
     .venv/bin/python scripts/bus_torque_gap.py [SCENARIO]      # default scenarios/paper.toml
 """
@@ -24,11 +23,6 @@ from core.scenario import load_scenario  # noqa: E402
 from sofntsm.run import PAPER_CONTROLLERS, run_direct, run_on_bus  # noqa: E402
 
 
-def applied_torque(codec, commanded: np.ndarray) -> np.ndarray:
-    """What the drives apply for each commanded torque (N m, (N, n)): per mille, clamped, back to N m."""
-    return np.array([codec.torque_from_wire(codec.limit_torque(codec.torque_to_wire(tau))[0]) for tau in commanded])
-
-
 def main(argv: list[str]) -> int:
     scenario = load_scenario(argv[0] if argv else ROOT / "scenarios" / "paper.toml")
     config = resolve_drive_config(None, scenario.n_joints)
@@ -39,13 +33,12 @@ def main(argv: list[str]) -> int:
         if bus.result.safe_stop:
             print(f"{name}: the bus run ended in its safe state: {bus.result.safe_stop}")
             continue
-        t, commanded = bus.result.trace["t"], bus.result.trace["tau"]
-        applied = applied_torque(codec, commanded)
+        t, commanded, applied = (bus.result.trace[signal] for signal in ("t", "tau", "tau_applied"))
         gap = np.abs(commanded - applied)
         over = np.abs(commanded) > codec.torque_limit_nm
         clamped_until = [f"{t[over[:, j]][-1]:.3f} s" if over[:, j].any() else "-" for j in range(over.shape[1])]
-        isv = [np.trapezoid(x**2, tt, axis=0).round(1).tolist() for x, tt in
-               ((commanded, t), (applied, t), (direct.result.trace["tau"], direct.result.trace["t"]))]
+        isv = [np.trapezoid(x**2, t, axis=0).round(1).tolist() for x in (commanded, applied)]
+        isv.append([round(joint.isv, 1) for joint in direct.metrics.joints])
         print(f"{name}: periods over the limit {over.sum(axis=0).tolist()} (last at {clamped_until}), "
               f"max |commanded - applied| {gap.max(axis=0).round(3).tolist()} N m, "
               f"peak commanded {np.abs(commanded).max(axis=0).round(1).tolist()} N m; "

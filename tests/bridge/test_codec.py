@@ -51,13 +51,13 @@ def test_torque_per_mille_of_rated_joint_torque(codec):
 
 
 def test_clamp_to_max_torque(codec):
-    limited, clamped = codec.limit_torque([3500, -2000])
-    assert limited == [3000, -2000] and clamped == [True, False]
+    limited, clamped = codec.limit_torque([10500, -2000])
+    assert limited == [10000, -2000] and clamped == [True, False]  # the shoulder's 0x6072: 10000 per mille
 
 
 def test_a_scenario_torque_limit_lowers_max_torque(config):
-    codec = Cia402Codec(config.joints, torque_limit_nm=(20.0, 100.0))
-    assert codec.max_torque_permille.tolist() == [666, 3000]  # floor(20/30 x 1000); 100 N m is above 60
+    codec = Cia402Codec(config.joints, torque_limit_nm=(20.0, 300.0))
+    assert codec.max_torque_permille.tolist() == [666, 12500]  # floor(20/30 x 1000); 300 N m is above 250
     assert codec.torque_limit_nm[0] <= 20.0
     with pytest.raises(ValueError, match="3 values for 2 joints"):
         Cia402Codec(config.joints, torque_limit_nm=(1.0, 2.0, 3.0))

@@ -36,7 +36,7 @@ def test_the_shipped_configuration_loads(config):
     (edited("node_id = 2", "node_id = 1"), "joints[1].node_id", "node id 1 is already joint 'shoulder'"),
     (edited("node_id = 1", "node_id = 128"), "joints[0].node_id", "must be <= 127, got 128"),
     (edited("direction = -1", "direction = 2"), "joints[1].direction", "must be 1 or -1, got 2"),
-    (edited("max_torque_permille = 3000", "max_torque_permille = 40000"), "joints[0].max_torque_permille",
+    (edited("max_torque_permille = 10000", "max_torque_permille = 40000"), "joints[0].max_torque_permille",
      "must be <= 32767, got 40000"),
     (edited("rated_torque_mnm = 3000", "rated_torque_mnm = 2.5"), "joints[0].rated_torque_mnm",
      "expected an integer, got a number"),
