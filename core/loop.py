@@ -12,12 +12,7 @@ from controller.base import Controller
 from controller.reference import Reference, ReferenceSample
 from core.events import Event
 from core.hardware import HardwareInterface, SafeStop
-from core.trace import Trace
-
-
-# the trace signal of the torque the actuators applied (N m, HardwareInterface.applied), where the
-# hardware can tell; `tau` is the controller's command
-APPLIED_TORQUE = "tau_applied"
+from core.trace import APPLIED_TORQUE, Trace
 
 
 @dataclass

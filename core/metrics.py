@@ -17,8 +17,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 from numpy.typing import ArrayLike
 
-from core.loop import APPLIED_TORQUE
-from core.trace import Trace
+from core.trace import APPLIED_TORQUE, Trace
 
 # The last sample of an RMS window may sit a rounding error below t_f − window; this fraction of the
 # window keeps it in.

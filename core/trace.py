@@ -9,6 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
+# the signal of the torque the actuators applied (N m, core.hardware.HardwareInterface.applied), which
+# the run loop records where the hardware can tell; `tau` is the controller's command
+APPLIED_TORQUE = "tau_applied"
+
 
 class Trace:
     """Signals by name, each an array with one row per control period (shape (length,) or
