@@ -22,6 +22,9 @@ def register(commands) -> None:
                        help="worker processes of the local pool or cluster (default: the CPU count)")
     sweep.add_argument("--out", type=Path, help="output folder (default: runs/studies/STUDY_NAME)")
     sweep.add_argument("--resume", action="store_true", help="go on with the runs an interrupted study left")
+    sweep.add_argument("--keep-traces", type=_count, default=0, metavar="N",
+                       help="re-run the N worst runs (failed first, then by the first metric) with their Rerun "
+                            "traces into OUT/traces/KEY.rrd, listed in the summary")
     sweep.set_defaults(handler=_sweep)
 
     tune = commands.add_parser("tune", help="multi-objective tuning of one controller over a study's ranges (Optuna)")
@@ -37,6 +40,13 @@ def _positive(text: str) -> int:
     value = int(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _count(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
     return value
 
 
@@ -60,7 +70,8 @@ def _sweep(args: argparse.Namespace) -> int:
 def _report_sweep(args: argparse.Namespace) -> int:
     from sofntsm.study.sweep import sweep
 
-    outcome = sweep(args.study, args.engine, args.workers, args.address, args.out, args.resume)
+    outcome = sweep(args.study, args.engine, args.workers, args.address, args.out, args.resume,
+                    keep_traces=args.keep_traces)
     kept = f", {outcome.runs - outcome.ran} kept from before" if outcome.runs > outcome.ran else ""
     print(f"{args.study}: {outcome.runs} runs ({outcome.ran} on {args.engine}{kept}), {outcome.failures} failed")
     if outcome.summary_path is not None:

@@ -1,7 +1,8 @@
 """One run of a study, as a worker executes it: the point's scenario file loaded, run on the direct
 loop with the worker's plant FMU (one per worker process or thread, kept across its runs), the kept
 metrics per joint returned with the safe-stop reason or the error text. It never raises: a point
-that fails is a result like any other."""
+that fails is a result like any other. A job with a trace file also writes the run's Rerun trace
+there (study.traces re-runs the worst points so; the study's own runs carry none)."""
 
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ class Job:
     scenario_file: str
     controller: str
     metrics: tuple[str, ...]
+    trace_file: str | None = None  # an .rrd path: record the run's trace there
 
 
 def _plant():
@@ -43,7 +45,9 @@ def _drop_plant() -> None:
 
 
 def run_job(job: Job) -> dict:
-    """{"metrics": {"iae_joint1": ...}, "safe_stop": reason | None, "error": text | None, "wall_time_s"}."""
+    """{"metrics": {"iae_joint1": ...}, "safe_stop": reason | None, "error": text | None, "wall_time_s"};
+    with a trace file also "trace_file": the .rrd written, None if the run has no period to record,
+    and "trace_error": why it could not be written (the run's own result is kept apart from it)."""
     from core.scenario import load_scenario
     from plant_fmu.plant import PlantError
     from sofntsm.run import run_direct
@@ -58,9 +62,24 @@ def run_job(job: Job) -> dict:
         for name in job.metrics:
             for joint, value in values.get(name, {}).items():
                 result["metrics"][f"{name}_{joint}"] = value if math.isfinite(value) else math.nan
+        if job.trace_file is not None:
+            result.update(_write_trace(run, job.trace_file))
     except Exception as error:  # noqa: BLE001 - a failing point is recorded, never ends the study
         if isinstance(error, PlantError):
             _drop_plant()
         result["error"] = f"{type(error).__name__}: {error}"
     result["wall_time_s"] = time.perf_counter() - started
     return result
+
+
+def _write_trace(run, trace_file: str) -> dict:
+    from pathlib import Path
+
+    from sofntsm.rerun_log import write_run_rrd
+
+    target = Path(trace_file)
+    try:
+        written = write_run_rrd(run, target.parent, target.name)
+    except Exception as error:  # noqa: BLE001 - the run's metrics stand without its trace
+        return {"trace_file": None, "trace_error": f"{type(error).__name__}: {error}"}
+    return {"trace_file": None if written is None else str(written), "trace_error": None}

@@ -66,7 +66,14 @@ def summary_markdown(study: Study, table: pa.Table, controllers: tuple[str, ...]
     return "\n".join(lines) + "\n"
 
 
-def write_summary(study: Study, table: pa.Table, controllers: tuple[str, ...], n_joints: int, out_dir: Path) -> Path:
+def write_summary(study: Study, table: pa.Table, controllers: tuple[str, ...], n_joints: int, out_dir: Path,
+                  traces: list = ()) -> Path:
+    """summary.md; traces: the study.traces.KeptTrace of --keep-traces, listed after the table."""
+    text = summary_markdown(study, table, controllers, n_joints)
+    if traces:
+        from sofntsm.study.traces import traces_markdown
+
+        text += traces_markdown(list(traces), Path(out_dir))
     target = Path(out_dir) / SUMMARY
-    target.write_text(summary_markdown(study, table, controllers, n_joints))
+    target.write_text(text)
     return target

@@ -1,10 +1,11 @@
 """A study end to end: the study file and its base scenario read, every point resolved and checked,
 the runs not yet in the journal sent to the engine, each result stored as it arrives, then the table
-(results.parquet), the summary (summary.md) and, with matplotlib, the plots (plots/)."""
+(results.parquet), the summary (summary.md) and, with matplotlib, the plots (plots/); with
+keep_traces, the worst runs' traces (study.traces) before the summary, which lists them."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from core.scenario import ScenarioError, load_scenario
@@ -28,11 +29,15 @@ class StudyOutcome:
     table_path: Path
     summary_path: Path | None
     plots: list[Path]
+    traces: list = field(default_factory=list)  # study.traces.KeptTrace, worst first
 
 
 def sweep(study_path: Path, engine: str = "local", workers: int = 1, address: str | None = None,
-          out_dir: Path | None = None, resume: bool = False, progress: bool = True) -> StudyOutcome:
+          out_dir: Path | None = None, resume: bool = False, progress: bool = True, keep_traces: int = 0
+          ) -> StudyOutcome:
     study = load_study(study_path)
+    if keep_traces:
+        _check_rerun()
     try:
         base = load_scenario(study.scenario_path)
     except ScenarioError as error:
@@ -67,7 +72,12 @@ def sweep(study_path: Path, engine: str = "local", workers: int = 1, address: st
     table_path = write_table(table, out_dir)
     from sofntsm.study.summary import write_summary
 
-    summary_path = write_summary(study, table, controllers, n_joints, out_dir)
+    traces = []
+    if keep_traces:
+        from sofntsm.study.traces import keep_traces as keep
+
+        traces = keep(table, jobs, results, study.metrics[0], n_joints, keep_traces, out_dir, workers)
+    summary_path = write_summary(study, table, controllers, n_joints, out_dir, traces)
     plots = []
     try:
         from sofntsm.study.plots import write_plots
@@ -75,4 +85,15 @@ def sweep(study_path: Path, engine: str = "local", workers: int = 1, address: st
         pass
     else:
         plots = write_plots(study, table, controllers, n_joints, out_dir / "plots")
-    return StudyOutcome(out_dir, table.num_rows, len(todo), sum(failed(table)), table_path, summary_path, plots)
+    return StudyOutcome(out_dir, table.num_rows, len(todo), sum(failed(table)), table_path, summary_path, plots,
+                        traces)
+
+
+def _check_rerun() -> None:
+    """--keep-traces writes .rrd files: the rerun extra, asked for before anything runs."""
+    from sofntsm.study.engines import EngineUnavailable
+
+    try:
+        import rerun  # noqa: F401
+    except ImportError:
+        raise EngineUnavailable("--keep-traces writes Rerun traces: pip install 'sofntsm-hil[rerun]'") from None
