@@ -1,19 +1,24 @@
 """Study throughput: points per second of the 5 s paper scenario (SOFNTSM, direct loop, no traces) on
-the local process pool with 1 and 2 workers, and the overhead per point of Dask (a LocalCluster) and
-Ray (a local Ray) against the local pool at the same worker count.
+the local process pool with 1 and W workers, and the overhead per point of Dask (a LocalCluster) and
+Ray (a local Ray) against the local pool at W workers, all measured in the same run.
 
-    python benchmarks/bench_study.py [--points N] [--workers W]
+    python benchmarks/bench_study.py [--points N] [--workers W] [--repeats R]
 
 Each engine runs the same N points (a grid over the payload m2); its wall time counts from the
-submission of the first run to the last result, the cluster's start and end included, and the time
-to its first result is given apart (mostly start-up), and the rate after it. One pass per engine:
-run it on a quiet machine."""
+submission of the first run to the last result, the pool's or cluster's start and end included;
+"steady" is the rate after the first result (mostly without the start-up). The engines take turns,
+R rounds, and every figure is the median over the rounds, so a load that comes and goes hits all of
+them alike. Printed against the baseline of the same run: the local pool's scaling from 1 to W
+workers (the target is >= 1.7x at W = 2, which a shared or loaded machine cannot show) and each
+cluster's overhead per point against the local pool at W workers (the target is <= 10 % at 5 s
+points), with the load average before and after. Run it on a quiet machine for numbers to quote."""
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
 import os
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -26,6 +31,8 @@ from sofntsm.study.sampling import study_points
 from sofntsm.study.study_file import load_study
 
 PAPER = Path(__file__).parents[1] / "scenarios" / "paper.toml"
+SCALING_TARGET = 1.7  # local pool, 2 workers against 1
+OVERHEAD_TARGET = 0.10  # a cluster's extra wall time per point, of the local pool's
 
 
 def jobs_of(folder: Path, n_points: int) -> list[Job]:
@@ -38,40 +45,69 @@ def jobs_of(folder: Path, n_points: int) -> list[Job]:
 
 
 def timed(jobs: list[Job], engine: str, workers: int) -> tuple[float, float]:
-    """(wall time s, time to the first result s)."""
+    """(wall time s, s per point after the first result)."""
     started = time.perf_counter()
     first = None
     for _, result in run_jobs(jobs, engine, workers):
         assert result["error"] is None, result["error"]
         first = first or time.perf_counter() - started
-    return time.perf_counter() - started, first
+    total = time.perf_counter() - started
+    return total, (total - first) / (len(jobs) - 1)
+
+
+def installed(engine: str) -> bool:
+    module = {"dask": "distributed", "ray": "ray"}.get(engine)
+    return module is None or importlib.util.find_spec(module) is not None
+
+
+def load_text() -> str:
+    one, five, fifteen = os.getloadavg()
+    return f"load average {one:.2f} {five:.2f} {fifteen:.2f} on {os.cpu_count()} CPUs"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--points", type=int, default=24, help=">= 2")
-    parser.add_argument("--workers", type=int, default=2, help="of the 2-worker pool and the clusters")
+    parser.add_argument("--points", type=int, default=48, help=">= 2")
+    parser.add_argument("--workers", type=int, default=2, help="of the W-worker pool and the clusters")
+    parser.add_argument("--repeats", type=int, default=3, help="rounds; the figures are their medians")
     args = parser.parse_args()
+    configs = [("local", 1), ("local", args.workers)]
+    for engine in ("dask", "ray"):
+        if installed(engine):
+            configs.append((engine, args.workers))
+        else:
+            print(f"{engine}: not installed (extra study-{engine})")
+    walls: dict[tuple[str, int], list[float]] = {config: [] for config in configs}
+    steadies: dict[tuple[str, int], list[float]] = {config: [] for config in configs}
     with tempfile.TemporaryDirectory() as folder:
         jobs = jobs_of(Path(folder), args.points)
-        print(f"{args.points} points of the 5 s paper scenario, load average {os.getloadavg()[0]:.1f}")
-        wall, steady = {}, {}
-        for engine, workers in (("local", 1), ("local", args.workers), ("dask", args.workers), ("ray", args.workers)):
-            module = {"dask": "distributed", "ray": "ray"}.get(engine)
-            if module and importlib.util.find_spec(module) is None:
-                print(f"{engine:6s} not installed (extra study-{engine})")
-                continue
-            total, first = timed(jobs, engine, workers)
-            wall[engine, workers] = total
-            steady[engine, workers] = (total - first) / (args.points - 1)  # s per point after the first result
-            line = (f"{engine:6s} {workers} worker(s): {total:6.2f} s, {args.points / total:5.2f} points/s, "
-                    f"first result after {first:.2f} s, then {1 / steady[engine, workers]:5.2f} points/s")
-            if engine != "local" and ("local", workers) in wall:
-                extra = (total - wall["local", workers]) / args.points
-                extra_steady = steady[engine, workers] - steady["local", workers]
-                line += (f"; against the local pool {extra * 1e3:+.0f} ms per point, "
-                         f"{extra_steady * 1e3:+.0f} ms once started")
-            print(line)
+        print(f"{args.points} points of the 5 s paper scenario, {args.repeats} rounds; before: {load_text()}")
+        for round_ in range(args.repeats):
+            for config in configs:
+                wall, steady = timed(jobs, *config)
+                walls[config].append(wall)
+                steadies[config].append(steady)
+                print(f"  round {round_ + 1} {config[0]:5s} {config[1]} worker(s): {wall:6.2f} s")
+    print(f"after: {load_text()}")
+
+    wall = {config: statistics.median(values) for config, values in walls.items()}
+    steady = {config: statistics.median(values) for config, values in steadies.items()}
+    for config in configs:
+        print(f"{config[0]:5s} {config[1]} worker(s): {args.points / wall[config]:6.2f} points/s "
+              f"(median of {min(walls[config]):.2f}-{max(walls[config]):.2f} s), "
+              f"steady {1 / steady[config]:6.2f} points/s")
+    base, pool = ("local", 1), ("local", args.workers)
+    scaling = wall[base] / wall[pool]
+    verdict = "meets" if scaling >= SCALING_TARGET else "does not meet"
+    print(f"scaling local 1 -> {args.workers} workers: {scaling:.2f}x ({verdict} {SCALING_TARGET}x), "
+          f"steady {steady[base] / steady[pool]:.2f}x")
+    for config in configs[2:]:
+        extra = (wall[config] - wall[pool]) / args.points
+        share = wall[config] / wall[pool] - 1
+        steady_share = steady[config] / steady[pool] - 1
+        verdict = "meets" if share <= OVERHEAD_TARGET else "does not meet"
+        print(f"{config[0]:5s} against local at {args.workers}: {extra * 1e3:+.0f} ms per point, {share:+.1%} "
+              f"({verdict} <= {OVERHEAD_TARGET:.0%}), once started {steady_share:+.1%}")
 
 
 if __name__ == "__main__":
