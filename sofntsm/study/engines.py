@@ -18,6 +18,7 @@ from collections import deque
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 
 from sofntsm.study.job import Job, run_job
 
@@ -35,11 +36,7 @@ def run_jobs(jobs: list[Job], engine: str = "local", workers: int = 1, address: 
         return iter(())
     if engine == "local":
         return _local(jobs, workers)
-    module, extra = EXTRAS[engine]
-    try:
-        __import__(module)
-    except ImportError:
-        raise EngineUnavailable(f"the {engine} engine needs its extra: pip install 'sofntsm-hil[{extra}]'") from None
+    _require(engine)
     return _dask(jobs, workers, address) if engine == "dask" else _ray(jobs, workers, address)
 
 
@@ -84,6 +81,66 @@ def _local(jobs: list[Job], workers: int, function: Callable[[Job], dict] = run_
             executor.shutdown(wait=True, cancel_futures=True)
 
 
+def _require(engine: str) -> None:
+    module, extra = EXTRAS[engine]
+    try:
+        __import__(module)
+    except ImportError:
+        raise EngineUnavailable(f"the {engine} engine needs its extra: pip install 'sofntsm-hil[{extra}]'") from None
+
+
+@contextmanager
+def engine_session(engine: str, workers: int, address: str | None) -> Iterator[str | None]:
+    """For a caller that sends several batches of jobs (tune): without an address, the local Dask
+    cluster or local Ray is started once here and ended afterwards, instead of once per batch.
+    Yields the address to give run_jobs (the local Dask cluster's scheduler, else `address`)."""
+    if engine == "local" or address is not None:
+        yield address
+        return
+    _require(engine)
+    if engine == "dask":
+        try:
+            cluster = _dask_local_cluster(workers)
+        except OSError as error:
+            raise EngineUnavailable(f"dask: cannot start a local cluster: {error}") from None
+        try:
+            yield cluster.scheduler_address
+        finally:
+            cluster.close()
+        return
+    import ray
+
+    _ray_init(workers, None)
+    try:
+        yield None
+    finally:
+        ray.shutdown()
+
+
+def _dask_local_cluster(workers: int):
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                            dashboard_address=None, silence_logs=logging.ERROR)
+
+
+def _ray_init(workers: int, address: str | None) -> None:
+    import ray
+
+    # the workers import the project from where this process does
+    runtime_env = {"env_vars": {"PYTHONPATH": os.pathsep.join(os.path.abspath(path) for path in sys.path)}}
+    try:
+        if address is None:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level="ERROR",
+                     runtime_env=runtime_env)
+        else:
+            ray.init(address=address, log_to_driver=False, logging_level="ERROR", runtime_env=runtime_env)
+    except (ConnectionError, RuntimeError) as error:
+        raise EngineUnavailable(f"ray: cannot start or reach the cluster {address or '(local)'}: {error}") from None
+
+
 def worker_died(job: Job) -> dict:
     return {"metrics": {}, "safe_stop": None, "wall_time_s": math.nan,
             "error": f"the worker process died running {job.scenario_file} with {job.controller}"}
@@ -95,16 +152,13 @@ def _dask(jobs: list[Job], workers: int, address: str | None, function: Callable
     shared the worker with the one that kills it counts those deaths too, so a run Dask gives up on
     gets one more submission of its own before it is recorded as failed. The local cluster's
     scheduler gives a worker no more tasks than it has threads (worker-saturation 1), so none share."""
-    import dask
     import distributed
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
 
     cluster = None
     try:
         if address is None:
-            with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
-                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                       dashboard_address=None, silence_logs=logging.ERROR)
+            cluster = _dask_local_cluster(workers)
         client = Client(address or cluster)
     except OSError as error:
         if cluster is not None:
@@ -143,22 +197,17 @@ def _dask(jobs: list[Job], workers: int, address: str | None, function: Callable
 
 def _ray(jobs: list[Job], workers: int, address: str | None, function: Callable[[Job], dict] = run_job
          ) -> Iterator[tuple[int, dict]]:
-    """A worker that dies fails its run (no retry: a run that crashes its worker would again)."""
+    """A worker that dies (killed, or a crash in the FMU's C code) has its run retried once, on a new
+    worker (Ray's max_retries counts exactly these system failures, not exceptions, which run_job
+    returns as results); a run that kills its worker again is recorded as failed."""
     import ray
     from ray.exceptions import WorkerCrashedError
 
-    # the workers import the project from where this process does
-    runtime_env = {"env_vars": {"PYTHONPATH": os.pathsep.join(os.path.abspath(path) for path in sys.path)}}
+    owned = not ray.is_initialized()  # else an engine_session holds it
+    if owned:
+        _ray_init(workers, address)
     try:
-        if address is None:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level="ERROR",
-                     runtime_env=runtime_env)
-        else:
-            ray.init(address=address, log_to_driver=False, logging_level="ERROR", runtime_env=runtime_env)
-    except (ConnectionError, RuntimeError) as error:
-        raise EngineUnavailable(f"ray: cannot start or reach the cluster {address or '(local)'}: {error}") from None
-    try:
-        remote = ray.remote(num_cpus=1, max_retries=0)(function)
+        remote = ray.remote(num_cpus=1, max_retries=1)(function)
         refs = [remote.remote(job) for job in jobs]
         index = {ref: i for i, ref in enumerate(refs)}
         pending = list(refs)
@@ -171,4 +220,5 @@ def _ray(jobs: list[Job], workers: int, address: str | None, function: Callable[
                     result = worker_died(jobs[index[ref]])
                 yield index[ref], result
     finally:
-        ray.shutdown()
+        if owned:
+            ray.shutdown()

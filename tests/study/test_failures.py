@@ -81,3 +81,41 @@ def test_a_missing_base_scenario_names_the_study_key(tmp_path):
     assert result.returncode == 2
     assert result.stderr.strip() == (f"sofntsm sweep: {study}: study.scenario: "
                                      f"{SCENARIOS / 'no_such_scenario.toml'}: no such file")
+
+
+@pytest.mark.parametrize("engine, workers", [("local", 1), ("local", 2), ("dask", 2), ("ray", 2)])
+def test_a_worker_killed_mid_run_has_its_run_retried_once_and_completed(engine, workers, tmp_path):
+    import os
+    import signal
+    import threading
+    import time
+
+    from sofntsm.study import engines
+    from sofntsm.study.job import Job
+    from tests.study.crashing import run_or_wait_to_be_killed
+
+    marker = tmp_path / "worker.pid"
+    jobs = [Job(f"k{i}", str(marker) if i == 2 else f"p{i}.toml", "kill-me" if i == 2 else "sofntsm", ("iae",))
+            for i in range(6)]
+    killed = []
+
+    def kill_the_worker():
+        deadline = time.monotonic() + 300
+        while not marker.exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        pid = int(marker.read_text())
+        os.kill(pid, signal.SIGKILL)  # the worker process running job 2, started by this test's engine
+        killed.append(pid)
+
+    killer = threading.Thread(target=kill_the_worker, daemon=True)
+    killer.start()
+    if engine == "local":
+        results = dict(engines._local(jobs, workers, function=run_or_wait_to_be_killed))
+    else:
+        run = engines._dask if engine == "dask" else engines._ray
+        results = dict(run(jobs, workers, None, function=run_or_wait_to_be_killed))
+    killer.join(timeout=10)
+    assert killed, "the worker was never killed"
+    assert sorted(results) == list(range(6))
+    assert all(results[i]["error"] is None and results[i]["echo"] == f"k{i}" for i in range(6))
+    assert results[2]["pid"] != killed[0]  # the retry ran in another process
