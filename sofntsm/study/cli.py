@@ -32,7 +32,11 @@ def register(commands) -> None:
     tune.add_argument("--trials", type=_positive, default=32, help="trials (default 32)")
     tune.add_argument("--workers", type=_positive, default=os.cpu_count() or 1,
                       help="trials run at once on the local pool (default: the CPU count)")
+    tune.add_argument("--engine", choices=ENGINES, default="local", help="where the trials run, as for sweep")
+    tune.add_argument("--address", help="dask: the scheduler's address; ray: the cluster's (default: a local cluster)")
     tune.add_argument("--out", type=Path, help="output folder (default: runs/tune/STUDY_NAME)")
+    tune.add_argument("--resume", action="store_true",
+                      help="go on with the tuning in OUT/optuna.journal up to --trials in all")
     tune.set_defaults(handler=_tune)
 
 
@@ -87,7 +91,10 @@ def _tune(args: argparse.Namespace) -> int:
 def _report_tune(args: argparse.Namespace) -> int:
     from sofntsm.study.tune import tune
 
-    outcome = tune(args.study, args.trials, args.workers, args.out)
+    outcome = tune(args.study, args.trials, args.workers, args.out, args.engine, args.address, args.resume)
+    kept = outcome.trials.num_rows - outcome.ran
+    print(f"{args.study}: {outcome.trials.num_rows} trials ({outcome.ran} on {args.engine}"
+          f"{f', {kept} kept from before' if kept else ''})")
     print((outcome.out_dir / "pareto.md").read_text())
     print(f"written: {outcome.out_dir}")
     return EXIT_OK

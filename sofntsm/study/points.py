@@ -103,12 +103,18 @@ def point_tables(study: Study, point: Point, base: dict, n_joints: int) -> tuple
     override: dict = {}
     for key, path, value, where in settings:
         set_value(resolved, path, value, study.path, where)
-        root = _override_root(path)
-        target = override
-        for step in root[:-1]:
-            target = target.setdefault(step, {})
-        target[root[-1]] = copy.deepcopy(_get(resolved, root))
+        copy_override(resolved, override, path)
     return resolved, override
+
+
+def copy_override(resolved: dict, override: dict, path: tuple[str | int, ...]) -> None:
+    """Put into override (the tables a point's file sets over its include) what setting `path` in
+    the resolved tables changed: the key's table entry, or its whole array."""
+    root = _override_root(path)
+    target = override
+    for step in root[:-1]:
+        target = target.setdefault(step, {})
+    target[root[-1]] = copy.deepcopy(_get(resolved, root))
 
 
 def digest(tables: dict) -> str:
