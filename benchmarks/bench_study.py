@@ -44,15 +44,15 @@ def jobs_of(folder: Path, n_points: int) -> list[Job]:
     return [Job(p.key("sofntsm"), str(p.scenario_file), "sofntsm", study.metrics) for p in points]
 
 
-def timed(jobs: list[Job], engine: str, workers: int) -> tuple[float, float]:
-    """(wall time s, s per point after the first result)."""
+def timed(jobs: list[Job], engine: str, workers: int) -> tuple[float, float, float]:
+    """(wall time s, time to the first result s, s per point after the first result)."""
     started = time.perf_counter()
     first = None
     for _, result in run_jobs(jobs, engine, workers):
         assert result["error"] is None, result["error"]
         first = first or time.perf_counter() - started
     total = time.perf_counter() - started
-    return total, (total - first) / (len(jobs) - 1)
+    return total, first, (total - first) / (len(jobs) - 1)
 
 
 def installed(engine: str) -> bool:
@@ -79,13 +79,15 @@ def main() -> None:
             print(f"{engine}: not installed (extra study-{engine})")
     walls: dict[tuple[str, int], list[float]] = {config: [] for config in configs}
     steadies: dict[tuple[str, int], list[float]] = {config: [] for config in configs}
+    firsts: dict[tuple[str, int], list[float]] = {config: [] for config in configs}
     with tempfile.TemporaryDirectory() as folder:
         jobs = jobs_of(Path(folder), args.points)
         print(f"{args.points} points of the 5 s paper scenario, {args.repeats} rounds; before: {load_text()}")
         for round_ in range(args.repeats):
             for config in configs:
-                wall, steady = timed(jobs, *config)
+                wall, first, steady = timed(jobs, *config)
                 walls[config].append(wall)
+                firsts[config].append(first)
                 steadies[config].append(steady)
                 print(f"  round {round_ + 1} {config[0]:5s} {config[1]} worker(s): {wall:6.2f} s")
     print(f"after: {load_text()}")
@@ -95,7 +97,7 @@ def main() -> None:
     for config in configs:
         print(f"{config[0]:5s} {config[1]} worker(s): {args.points / wall[config]:6.2f} points/s "
               f"(median of {min(walls[config]):.2f}-{max(walls[config]):.2f} s), "
-              f"steady {1 / steady[config]:6.2f} points/s")
+              f"first result after {statistics.median(firsts[config]):.2f} s, steady {1 / steady[config]:6.2f} points/s")
     base, pool = ("local", 1), ("local", args.workers)
     scaling = wall[base] / wall[pool]
     verdict = "meets" if scaling >= SCALING_TARGET else "does not meet"
