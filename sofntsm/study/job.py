@@ -10,6 +10,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 _local = threading.local()  # the worker's plant FMU
 
@@ -73,8 +74,6 @@ def run_job(job: Job) -> dict:
 
 
 def _write_trace(run, trace_file: str) -> dict:
-    from pathlib import Path
-
     from sofntsm.rerun_log import write_run_rrd
 
     target = Path(trace_file)
