@@ -107,13 +107,22 @@ def test_a_worker_killed_mid_run_has_its_run_retried_once_and_completed(engine, 
         os.kill(pid, signal.SIGKILL)  # the worker process running job 2, started by this test's engine
         killed.append(pid)
 
+    def run_all():
+        if engine == "local":
+            results.update(engines._local(jobs, workers, function=run_or_wait_to_be_killed))
+        else:
+            run = engines._dask if engine == "dask" else engines._ray
+            results.update(run(jobs, workers, None, function=run_or_wait_to_be_killed))
+
+    results: dict = {}
     killer = threading.Thread(target=kill_the_worker, daemon=True)
     killer.start()
-    if engine == "local":
-        results = dict(engines._local(jobs, workers, function=run_or_wait_to_be_killed))
-    else:
-        run = engines._dask if engine == "dask" else engines._ray
-        results = dict(run(jobs, workers, None, function=run_or_wait_to_be_killed))
+    # in a thread of its own, so that an engine that never returns fails this test, not the suite:
+    # once, at a load average of 10, the Dask case hung with the cluster's worker processes gone
+    runner = threading.Thread(target=run_all, daemon=True)
+    runner.start()
+    runner.join(timeout=300)
+    assert not runner.is_alive(), f"{engine}: no end 300 s after the start"
     killer.join(timeout=10)
     assert killed, "the worker was never killed"
     assert sorted(results) == list(range(6))
