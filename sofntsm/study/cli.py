@@ -22,6 +22,9 @@ def register(commands) -> None:
                        help="worker processes of the local pool or cluster (default: the CPU count)")
     sweep.add_argument("--out", type=Path, help="output folder (default: runs/studies/STUDY_NAME)")
     sweep.add_argument("--resume", action="store_true", help="go on with the runs an interrupted study left")
+    sweep.add_argument("--keep-traces", type=_count, default=0, metavar="N",
+                       help="re-run the N worst runs (failed first, then by the first metric) with their Rerun "
+                            "traces into OUT/traces/KEY.rrd, listed in the summary")
     sweep.set_defaults(handler=_sweep)
 
     tune = commands.add_parser("tune", help="multi-objective tuning of one controller over a study's ranges (Optuna)")
@@ -29,7 +32,11 @@ def register(commands) -> None:
     tune.add_argument("--trials", type=_positive, default=32, help="trials (default 32)")
     tune.add_argument("--workers", type=_positive, default=os.cpu_count() or 1,
                       help="trials run at once on the local pool (default: the CPU count)")
+    tune.add_argument("--engine", choices=ENGINES, default="local", help="where the trials run, as for sweep")
+    tune.add_argument("--address", help="dask: the scheduler's address; ray: the cluster's (default: a local cluster)")
     tune.add_argument("--out", type=Path, help="output folder (default: runs/tune/STUDY_NAME)")
+    tune.add_argument("--resume", action="store_true",
+                      help="go on with the tuning in OUT/optuna.journal up to --trials in all")
     tune.set_defaults(handler=_tune)
 
 
@@ -37,6 +44,13 @@ def _positive(text: str) -> int:
     value = int(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _count(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
     return value
 
 
@@ -60,7 +74,8 @@ def _sweep(args: argparse.Namespace) -> int:
 def _report_sweep(args: argparse.Namespace) -> int:
     from sofntsm.study.sweep import sweep
 
-    outcome = sweep(args.study, args.engine, args.workers, args.address, args.out, args.resume)
+    outcome = sweep(args.study, args.engine, args.workers, args.address, args.out, args.resume,
+                    keep_traces=args.keep_traces)
     kept = f", {outcome.runs - outcome.ran} kept from before" if outcome.runs > outcome.ran else ""
     print(f"{args.study}: {outcome.runs} runs ({outcome.ran} on {args.engine}{kept}), {outcome.failures} failed")
     if outcome.summary_path is not None:
@@ -76,7 +91,10 @@ def _tune(args: argparse.Namespace) -> int:
 def _report_tune(args: argparse.Namespace) -> int:
     from sofntsm.study.tune import tune
 
-    outcome = tune(args.study, args.trials, args.workers, args.out)
+    outcome = tune(args.study, args.trials, args.workers, args.out, args.engine, args.address, args.resume)
+    kept = outcome.trials.num_rows - outcome.ran
+    print(f"{args.study}: {outcome.trials.num_rows} trials ({outcome.ran} on {args.engine}"
+          f"{f', {kept} kept from before' if kept else ''})")
     print((outcome.out_dir / "pareto.md").read_text())
     print(f"written: {outcome.out_dir}")
     return EXIT_OK
