@@ -65,12 +65,12 @@ def drive_command(args: argparse.Namespace, stop: threading.Event | None = None)
             print(f"READY drives {', '.join(map(str, config.node_ids))} on {spec}", flush=True)
             if args.mode == "realtime":
                 freeze_collector()
-            last, abandoned = time.monotonic(), None
+            last, heard, abandoned = time.monotonic(), False, None
             while not stop.is_set():
                 if drives.poll(0.05):
-                    last = time.monotonic()
+                    last, heard = time.monotonic(), True
                 elif (idle_s := _idle_timeout_s(args, drives)) is not None and time.monotonic() - last > idle_s:
-                    abandoned = f"no master heard for {idle_s:g} s after the fault" if _faulted(drives) else None
+                    abandoned = _abandoned(drives, heard, idle_s)
                     break
                 if args.once and drives.all_released:
                     break
@@ -95,6 +95,18 @@ FAULT_IDLE_TIMEOUT_S = 5.0  # a faulted drive without --idle-timeout waits this 
 
 def _faulted(drives) -> bool:
     return bool(getattr(drives.report, "faults", ()))
+
+
+def _abandoned(drives, heard: bool, idle_s: float) -> str | None:
+    """Why an idle drive command ends in its fault exit (3), None for a clean end (0). The rule: a
+    drive that has faulted, or whose master was heard and went quiet without ending its session
+    (no NMT stop: the master killed), was abandoned; one that never heard a master, or whose master
+    ended its session, just idled. Its own frames echoed back are never a master (VirtualDrives.poll)."""
+    if _faulted(drives):
+        return f"no master heard for {idle_s:g} s after the fault"
+    if heard and not drives.all_released:
+        return f"no master heard for {idle_s:g} s during its session (the master gone without ending it)"
+    return None
 
 
 def _idle_timeout_s(args: argparse.Namespace, drives) -> float | None:

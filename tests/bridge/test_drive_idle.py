@@ -1,8 +1,13 @@
-"""`sofntsm drive` whose master is gone: its drives fault, and it exits 3 once no master is heard for
-its idle timeout; its own frames echoed back (as udp_multicast delivers them) are no master."""
+"""`sofntsm drive` whose master is gone: it exits 3 once no master is heard for its idle timeout,
+whether its drives have faulted yet (SYNC watchdog) or not (an idle timeout shorter than the
+watchdog); its own frames echoed back (as udp_multicast delivers them) are no master. A master that
+never came, or one that ended its session, is an idle end (0); SIGTERM is 130."""
 
 from __future__ import annotations
 
+import signal
+import subprocess
+import sys
 import threading
 import time
 import uuid
@@ -15,7 +20,7 @@ from bridge.bus import BusSpec, open_bus
 from bridge.cia402 import cob_ids
 from bridge.cia402.master import Cia402Master
 from bridge.drive_config import load_drive_config
-from sofntsm.cli import EXIT_SAFE_STOP
+from sofntsm.cli import EXIT_INTERRUPTED, EXIT_OK, EXIT_SAFE_STOP
 from tests.bridge.conftest import SCENARIOS
 from tests.bridge.test_commands import DriveThread
 
@@ -24,14 +29,18 @@ SYNC_TIMEOUT_MS = 300  # the drives' lockstep SYNC watchdog, shorter than the id
 DRIVES = SCENARIOS.parent / "bridge" / "drives" / "virtual_two_link.toml"
 
 
-@pytest.fixture
-def drive_file(tmp_path):
+def _drive_file(tmp_path, sync_timeout_ms: int):
     text = DRIVES.read_text().replace('eds = "../', f'eds = "{DRIVES.parent.parent}/')
-    text = text.replace("lockstep_sync_timeout_ms = 3000", f"lockstep_sync_timeout_ms = {SYNC_TIMEOUT_MS}")
-    assert f"lockstep_sync_timeout_ms = {SYNC_TIMEOUT_MS}" in text
+    text = text.replace("lockstep_sync_timeout_ms = 3000", f"lockstep_sync_timeout_ms = {sync_timeout_ms}")
+    assert f"lockstep_sync_timeout_ms = {sync_timeout_ms}" in text
     path = tmp_path / "drives.toml"
     path.write_text(text)
     return path
+
+
+@pytest.fixture
+def drive_file(tmp_path):
+    return _drive_file(tmp_path, SYNC_TIMEOUT_MS)
 
 
 class Echo:
@@ -59,8 +68,9 @@ class Echo:
         self.bus.shutdown()
 
 
-def _master_runs_then_dies(channel: str, config, period_s: float, periods: int) -> None:
-    """A master that brings the drives up, commands some periods and then sends nothing more (killed)."""
+def _master_runs_then_dies(channel: str, config, period_s: float, periods: int, ends_session: bool = False) -> None:
+    """A master that brings the drives up, commands some periods and then sends nothing more (killed),
+    or (ends_session) ends its session with NMT stop as a run's end does."""
     bus = open_bus(BusSpec("virtual", channel), config.bitrate)
     try:
         master = Cia402Master(bus, config, period_s, startup_timeout_s=5.0, bus_name=f"virtual:{channel}")
@@ -68,8 +78,10 @@ def _master_runs_then_dies(channel: str, config, period_s: float, periods: int) 
         for _ in range(periods):
             master.read()
             master.write(np.zeros(len(config.node_ids)))
+        if ends_session:
+            master.close()
     finally:
-        bus.shutdown()  # no stop(), no NMT stop: as a killed process leaves the bus
+        bus.shutdown()  # without close(): no stop(), no NMT stop, as a killed process leaves the bus
 
 
 @pytest.mark.parametrize("echoed", [False, True], ids=["quiet-bus", "own-frames-echoed"])
@@ -96,3 +108,59 @@ def test_a_drive_whose_master_died_faults_and_exits_3(drive_file, paper, echoed,
         drive.stop()
         if echo is not None:
             echo.close()
+
+
+LONG_SYNC_TIMEOUT_MS = 3000  # the SYNC watchdog, far longer than the idle timeout: no fault before it expires
+
+
+@pytest.mark.parametrize("ends_session, expected", [(False, EXIT_SAFE_STOP), (True, EXIT_OK)],
+                         ids=["master-killed", "master-ended-its-session"])
+def test_an_idle_timeout_shorter_than_the_sync_watchdog_still_ends_an_abandoned_session_in_3(
+        tmp_path, paper, ends_session, expected):
+    drive_file = _drive_file(tmp_path, LONG_SYNC_TIMEOUT_MS)
+    config = load_drive_config(drive_file)
+    channel = f"idle-{uuid.uuid4().hex}"
+    drive = DriveThread("--bus", f"virtual:{channel}", "--drives", str(drive_file), "--idle-timeout", str(IDLE_S),
+                        str(SCENARIOS / "paper.toml"))
+    try:
+        _master_runs_then_dies(channel, config, paper.period_s, periods=20, ends_session=ends_session)
+        gone = time.monotonic()
+        drive.thread.join(IDLE_S + 3.0)
+        ended = time.monotonic() - gone
+        assert not drive.thread.is_alive(), "the drive command stayed after its master went quiet"
+        assert drive.code == expected
+        assert ended < LONG_SYNC_TIMEOUT_MS / 1e3  # the idle timeout ended it, not a fault of the watchdog
+    finally:
+        drive.stop()
+
+
+def test_a_drive_that_never_heard_a_master_ends_its_idle_timeout_with_0(tmp_path):
+    drive_file = _drive_file(tmp_path, LONG_SYNC_TIMEOUT_MS)
+    echo_channel = f"idle-{uuid.uuid4().hex}"
+    echo = Echo(echo_channel, load_drive_config(drive_file).node_ids)  # its heartbeats come back: still no master
+    drive = DriveThread("--bus", f"virtual:{echo_channel}", "--drives", str(drive_file), "--idle-timeout", str(IDLE_S),
+                        str(SCENARIOS / "paper.toml"))
+    try:
+        drive.thread.join(IDLE_S + 5.0)
+        assert not drive.thread.is_alive()
+        assert drive.code == EXIT_OK
+        assert echo.echoed > 0
+    finally:
+        drive.stop()
+        echo.close()
+
+
+def test_sigterm_ends_the_drive_command_with_130(tmp_path):
+    drive_file = _drive_file(tmp_path, LONG_SYNC_TIMEOUT_MS)
+    proc = subprocess.Popen([sys.executable, "-m", "sofntsm.cli", "drive", "--bus", f"virtual:idle-{uuid.uuid4().hex}",
+                             "--drives", str(drive_file), str(SCENARIOS / "paper.toml")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().startswith("READY"), proc.stderr.read() if proc.poll() is not None else ""
+        proc.send_signal(signal.SIGTERM)  # our own child, by PID
+        _, err = proc.communicate(timeout=20)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert proc.returncode == EXIT_INTERRUPTED, err
+    assert err.strip().splitlines()[-1] == "sofntsm drive: interrupted"
