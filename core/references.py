@@ -21,6 +21,7 @@ from numpy.polynomial import Polynomial
 from numpy.typing import ArrayLike
 
 from controller.reference import ReferenceSample
+from core import scenario_schema as schema
 from core.spec import SpecError, SpecReader
 
 N_DERIVATIVES = 4
@@ -233,11 +234,15 @@ class ReferenceCsvError(ValueError):
         super().__init__(f"{self.path}{where}: {problem}")
 
 
+CSV_SHORTEST_STEP_S = 1e-6  # between rows of a reference table
+
+
 def load_reference_csv(path: Path | str) -> tuple[np.ndarray, np.ndarray]:
     """Read a reference table: returns t (s, shape (N,)) and q (rad, shape (N, n_joints)).
 
     Format: a header line naming the columns (e.g. `t_s,q1_rad,q2_rad`), then one row per sample: time
-    first, then one position per joint. Times strictly increase; blank lines and lines starting with `#`
+    first, then one position per joint. Times increase by at least CSV_SHORTEST_STEP_S and stay within
+    +-1e6 s, positions within +-1e3 rad (core.scenario_schema); blank lines and lines starting with `#`
     are skipped.
     """
     path = Path(path)
@@ -274,9 +279,16 @@ def load_reference_csv(path: Path | str) -> tuple[np.ndarray, np.ndarray]:
                 raise ReferenceCsvError(path, f"{cell!r} is not a number", line, column) from None
             if not math.isfinite(value):
                 raise ReferenceCsvError(path, f"{cell!r} is not finite", line, column)
+            limit = schema.REFERENCE_TIME_LIMIT_S if column == 1 else schema.REFERENCE_ANGLE_LIMIT_RAD
+            if abs(value) > limit:
+                what = "a time (s)" if column == 1 else "an angle (rad)"
+                raise ReferenceCsvError(path, f"{cell!r}: {what} must be within +-{limit:g}", line, column)
             row.append(value)
         if rows and row[0] <= rows[-1][0]:
             problem = f"time {row[0]} does not increase (previous row: {rows[-1][0]})"
+            raise ReferenceCsvError(path, problem, line, 1)
+        if rows and row[0] - rows[-1][0] < CSV_SHORTEST_STEP_S:  # the spline's derivatives would overflow
+            problem = f"time {row[0]} is less than {CSV_SHORTEST_STEP_S:g} s after the previous row's ({rows[-1][0]})"
             raise ReferenceCsvError(path, problem, line, 1)
         rows.append(row)
 
@@ -300,21 +312,24 @@ def _parses_as_float(text: str) -> bool:
 
 
 def _term_from_spec(reader: SpecReader) -> Term:
+    """One term, its values within the bounds of core.scenario_schema's term records."""
     term_type = reader.string("type", choices=("constant", "exponential", "sinusoid", "min_jerk"))
     if term_type == "constant":
-        reader.allow_keys("type", "value")
-        return Constant(reader.number("value"))
+        return Constant(reader.convert(schema.ConstantTerm).value)
     if term_type == "exponential":
-        reader.allow_keys("type", "amplitude", "rate")
-        return Exponential(reader.number("amplitude"), reader.number("rate", nonnegative=True))
+        term = reader.convert(schema.ExponentialTerm)
+        return Exponential(term.amplitude, term.rate)
     if term_type == "sinusoid":
-        reader.allow_keys("type", "amplitude", "omega_rad_s", "phase_rad")
-        return Sinusoid(reader.number("amplitude"), reader.number("omega_rad_s"), reader.number("phase_rad", 0.0))
+        term = reader.convert(schema.SinusoidTerm)
+        return Sinusoid(term.amplitude, term.omega_rad_s, term.phase_rad)
     reader.allow_keys("type", "segments")
     segments = []
     for segment in reader.tables("segments"):
-        segment.allow_keys(*MinJerkSegment._fields)
-        segments.append(MinJerkSegment(*(segment.number(name) for name in MinJerkSegment._fields)))
+        read = segment.convert(schema.MinJerkSegmentTable)
+        if read.t_end - read.t_start < schema.MIN_JERK_SHORTEST_S and read.t_end > read.t_start:
+            raise SpecError(f"{segment.key}.t_end", f"the move must last at least {schema.MIN_JERK_SHORTEST_S:g} s, "
+                                                    f"got {read.t_end - read.t_start:g} s")
+        segments.append(MinJerkSegment(read.t_start, read.t_end, read.q_start, read.q_end))
     try:
         return MinJerk(segments)
     except ValueError as exc:  # ordering and continuity across segments

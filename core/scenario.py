@@ -28,8 +28,9 @@ from controller.registry import CONTROLLERS
 from controller.two_link import TwoLinkArm
 from core.measurement import MeasurementStage, measurement_from_spec
 from core.references import Reference, ReferenceCsvError, reference_from_spec
-from core.scenario_schema import (OPTION_INT_LIMIT, OPTION_SMALLEST, HardwareTable, LoadChangeTable, PlantStep, RunTable,
-                                  TwoLinkTable, bounded)
+from core.scenario_schema import (OPTION_FLOAT_LIMIT, OPTION_INT_LIMIT, OPTION_SMALLEST, DisturbanceSinusoid,
+                                  DisturbanceTable, HardwareTable, LoadChangeTable, PlantTable, RunTable, TwoLinkTable,
+                                  bounded)
 from core.spec import InputFileError, SpecError, SpecReader, read_toml
 
 MAX_INCLUDE_DEPTH = 32
@@ -199,12 +200,15 @@ def _plant_parameters(plant: SpecReader, table: dict, n_joints: int) -> tuple[di
         if name not in GENERIC_PLANT_KEYS:
             value = plant.boolean(name) if isinstance(raw, bool) else plant.number(name)
             put(name, value, f"{plant.key}.{name}")
+    generic = plant.part("max_step_s", "q0", "qdot0").convert(PlantTable)
     for name, fmu_name in (("q0", "q{}_start"), ("qdot0", "qdot{}_start")):
-        if plant.has(name):
-            for j, value in enumerate(plant.numbers(name, length=n_joints), start=1):
+        given = getattr(generic, name)
+        if given is not None:
+            if len(given) != n_joints:
+                raise SpecError(f"{plant.key}.{name}", f"expected {n_joints} values (one per joint), got {len(given)}")
+            for j, value in enumerate(given, start=1):
                 put(fmu_name.format(j), value, f"{plant.key}.{name}")
-    step = SpecReader({k: v for k, v in table.items() if k == "max_step_s"}, plant.key).convert(PlantStep)
-    put("max_step", step.max_step_s, f"{plant.key}.max_step_s")
+    put("max_step", generic.max_step_s, f"{plant.key}.max_step_s")
 
     put("load_change", plant.has("load_change"), f"{plant.key}.load_change")
     if plant.has("load_change"):
@@ -216,22 +220,24 @@ def _plant_parameters(plant: SpecReader, table: dict, n_joints: int) -> tuple[di
         seen = set()
         for entry in plant.tables("disturbance"):
             entry.allow_keys("joint", "offset", "sinusoids")
-            joint = entry.integer("joint")
+            disturbance = entry.part("joint", "offset").convert(DisturbanceTable)
+            joint = disturbance.joint
             if not 1 <= joint <= n_joints:
                 raise SpecError(f"{entry.key}.joint", f"must be 1..{n_joints}, got {joint}")
             if joint in seen:
                 raise SpecError(f"{entry.key}.joint", f"joint {joint} has a disturbance already")
             seen.add(joint)
-            put(f"d{joint}_offset", entry.number("offset", 0.0), f"{entry.key}.offset")
+            put(f"d{joint}_offset", disturbance.offset, f"{entry.key}.offset")
             sinusoids = entry.tables("sinusoids") if entry.has("sinusoids") else []
-            for k, term in enumerate(sinusoids, start=1):
-                term.allow_keys("amplitude", "omega_rad_s", "frequency_hz", "phase_rad")
-                if term.has("omega_rad_s") == term.has("frequency_hz"):
-                    raise SpecError(term.key, "give exactly one of omega_rad_s or frequency_hz")
-                omega = term.number("omega_rad_s") if term.has("omega_rad_s") else 2 * math.pi * term.number("frequency_hz")
-                put(f"d{joint}_amp{k}", term.number("amplitude"), f"{entry.key}.sinusoids")
-                put(f"d{joint}_omega{k}", omega, f"{entry.key}.sinusoids")
-                put(f"d{joint}_phase{k}", term.number("phase_rad", 0.0), f"{entry.key}.sinusoids")
+            for k, term_table in enumerate(sinusoids, start=1):
+                term = term_table.convert(DisturbanceSinusoid)
+                if (term.omega_rad_s is None) == (term.frequency_hz is None):
+                    raise SpecError(term_table.key, "give exactly one of omega_rad_s or frequency_hz")
+                omega = term.omega_rad_s if term.omega_rad_s is not None else 2 * math.pi * term.frequency_hz
+                put(f"d{joint}_amp{k}", term.amplitude, f"{term_table.key}.amplitude")
+                omega_key = "omega_rad_s" if term.omega_rad_s is not None else "frequency_hz"
+                put(f"d{joint}_omega{k}", omega, f"{term_table.key}.{omega_key}")
+                put(f"d{joint}_phase{k}", term.phase_rad, f"{term_table.key}.phase_rad")
     return values, keys
 
 
@@ -268,9 +274,9 @@ def _urdf_model(name: str, path: Path, key: str) -> RobotModel:
 
 def options_from_table(options_class: type, spec: SpecReader) -> Any:
     """An options dataclass from a TOML table: each given key read by the field's type hint, a number
-    finite (an integer within +-OPTION_INT_LIMIT), a non-zero one no smaller than OPTION_SMALLEST in magnitude (a
-    gain of 1e-300 would divide by ~0); the dataclass's own checks (p, q, signs, ...) are reported
-    against the key their message names."""
+    finite within +-OPTION_FLOAT_LIMIT (an integer within +-OPTION_INT_LIMIT), a non-zero one no smaller
+    than OPTION_SMALLEST in magnitude (a gain of 1e-300 would divide by ~0); the dataclass's own checks
+    (p, q, signs, ...) are reported against the key their message names."""
     fields = {f.name: f for f in dataclasses.fields(options_class) if f.init}
     spec.allow_keys(*fields)
     given = tuple(name for name in fields if spec.has(name))
@@ -279,8 +285,6 @@ def options_from_table(options_class: type, spec: SpecReader) -> Any:
     for name, value in values.items():
         for i, number in enumerate(value if isinstance(value, tuple) else (value,)):
             index = f"[{i}]" if isinstance(value, tuple) else ""
-            if isinstance(number, float) and not math.isfinite(number):
-                raise SpecError(f"{spec.key}.{name}{index}", f"must be finite, got {number!r}")
             if isinstance(number, float) and 0 < abs(number) < OPTION_SMALLEST:
                 raise SpecError(f"{spec.key}.{name}{index}",
                                 f"must be 0 or at least {OPTION_SMALLEST} in magnitude, got {number!r}")
@@ -302,8 +306,8 @@ def option_hint(hint: Any) -> Any:
     """The type a TOML value of an option must have, with the bounds of a number."""
     if hint is int:
         return bounded(int, -OPTION_INT_LIMIT, OPTION_INT_LIMIT, "", "a controller option")
-    if hint is float:  # finite (checked after reading): the CLI's safe-stop tests use gains of 1e308
-        return float
+    if hint is float:
+        return bounded(float, -OPTION_FLOAT_LIMIT, OPTION_FLOAT_LIMIT, "", "a controller option")
     if get_origin(hint) is tuple:
         return tuple[option_hint(get_args(hint)[0]), ...]
     if hint in (bool, str) or get_origin(hint) is Literal:

@@ -23,8 +23,11 @@ def text(description: str) -> Any:
 MASS_KG = bounded(float, 1e-6, 1e6, "kg", "a link's mass")
 LENGTH_M = bounded(float, 1e-6, 1e6, "m", "a link's length")
 INERTIA_KG_M2 = bounded(float, 0.0, 1e6, "kg m^2", "a link's moment of inertia about its centre of mass")
-# A controller option given as a number (a gain, a rate, an initial estimate) is finite, an integer
-# one (p, q) at most this large in magnitude; controller/validation checks the sign each needs.
+# A controller option given as a number (a gain, a rate, an initial estimate, a torque limit in N m)
+# is finite and at most OPTION_FLOAT_LIMIT in magnitude (a gain of 1e6 on an error of a radian is
+# already a megatorque), an integer one (p, q) at most OPTION_INT_LIMIT; controller/validation checks
+# the sign each needs.
+OPTION_FLOAT_LIMIT = 1e6
 OPTION_INT_LIMIT = 1_000_000
 OPTION_SMALLEST = 1e-6  # a non-zero option smaller than this would divide by ~0
 
@@ -63,11 +66,42 @@ class TwoLinkTable:
     g: bounded(float, -1e3, 1e3, "m/s^2", "gravitational acceleration")
 
 
+ANGLE_LIMIT_RAD = 100.0  # |q0|: some 16 turns; anything further is a unit or sign mistake
+SPEED_LIMIT_RAD_S = 1000.0  # |qdot0|
+TORQUE_LIMIT_NM = 1e6  # a disturbance's offset and amplitudes, as [hardware] torque_limit_nm
+DISTURBANCE_OMEGA_LIMIT_RAD_S = 1e6  # |omega|: far above any step's Nyquist rate, yet its sine stays finite
+
+
 @dataclass(frozen=True)
-class PlantStep:
-    """[plant]'s generic step size (its other generic keys: q0, qdot0, load_change, disturbance)."""
+class PlantTable:
+    """[plant]'s generic keys (its tables load_change and disturbance below); any other key is an FMU
+    parameter by name, checked against the FMU's declared type and min/max when the plant is configured."""
 
     max_step_s: bounded(float, 1e-9, 1.0, "s", "largest integration step inside the FMU") = 1e-4
+    q0: tuple[bounded(float, -ANGLE_LIMIT_RAD, ANGLE_LIMIT_RAD, "rad", "per joint, the initial angle"), ...] | None = None
+    qdot0: tuple[bounded(float, -SPEED_LIMIT_RAD_S, SPEED_LIMIT_RAD_S, "rad/s",
+                         "per joint, the initial velocity"), ...] | None = None
+
+
+@dataclass(frozen=True)
+class DisturbanceTable:
+    """[[plant.disturbance]]: a torque offset + sum_k amplitude_k sin(omega_k t + phase_k) on one joint
+    (its terms in `sinusoids`, an array of [[plant.disturbance.sinusoids]] tables)."""
+
+    joint: bounded(int, 1, 1023, "", "1-based joint index, one entry per joint at most")
+    offset: bounded(float, -TORQUE_LIMIT_NM, TORQUE_LIMIT_NM, "N m", "constant torque") = 0.0
+
+
+@dataclass(frozen=True)
+class DisturbanceSinusoid:
+    """[[plant.disturbance.sinusoids]]: one term, with exactly one of omega_rad_s and frequency_hz."""
+
+    amplitude: bounded(float, -TORQUE_LIMIT_NM, TORQUE_LIMIT_NM, "N m", "the term's amplitude")
+    omega_rad_s: bounded(float, -DISTURBANCE_OMEGA_LIMIT_RAD_S, DISTURBANCE_OMEGA_LIMIT_RAD_S, "rad/s",
+                         "angular frequency") | None = None
+    frequency_hz: bounded(float, -DISTURBANCE_OMEGA_LIMIT_RAD_S / 10, DISTURBANCE_OMEGA_LIMIT_RAD_S / 10, "Hz",
+                          "frequency (omega = 2 pi f)") | None = None
+    phase_rad: bounded(float, -1e3, 1e3, "rad", "phase") = 0.0
 
 
 @dataclass(frozen=True)
@@ -96,3 +130,51 @@ class QuantizerTable:
 
     q_lsb_rad: bounded(float, 1e-12, 1.0, "rad", "position resolution")
     qdot_lsb_rad_s: bounded(float, 1e-12, 1e3, "rad/s", "velocity resolution")
+
+
+# --- [reference] terms: q_d(t) and its first three derivatives stay finite and physical ----------
+REFERENCE_ANGLE_LIMIT_RAD = 1e3  # a term's value or amplitude
+REFERENCE_RATE_LIMIT = 1e4  # 1/s and rad/s: the third derivative (amplitude * rate^3) stays below 1e15
+REFERENCE_TIME_LIMIT_S = 1e6  # as scenario.duration_s
+MIN_JERK_SHORTEST_S = 1e-6  # a shorter move's derivatives (rise / duration^3) would overflow
+
+
+def _reference_angle(text: str) -> Any:
+    return bounded(float, -REFERENCE_ANGLE_LIMIT_RAD, REFERENCE_ANGLE_LIMIT_RAD, "rad", text)
+
+
+@dataclass(frozen=True)
+class ConstantTerm:
+    """[[reference.joints]] terms entry with type = "constant": value."""
+
+    type: Literal["constant"]
+    value: _reference_angle("the constant angle")
+
+
+@dataclass(frozen=True)
+class ExponentialTerm:
+    """type = "exponential": amplitude exp(-rate t)."""
+
+    type: Literal["exponential"]
+    amplitude: _reference_angle("the value at t = 0")
+    rate: bounded(float, 0.0, REFERENCE_RATE_LIMIT, "1/s", "decay rate")
+
+
+@dataclass(frozen=True)
+class SinusoidTerm:
+    """type = "sinusoid": amplitude sin(omega t + phase)."""
+
+    type: Literal["sinusoid"]
+    amplitude: _reference_angle("the amplitude")
+    omega_rad_s: bounded(float, -REFERENCE_RATE_LIMIT, REFERENCE_RATE_LIMIT, "rad/s", "angular frequency")
+    phase_rad: bounded(float, -1e3, 1e3, "rad", "phase") = 0.0
+
+
+@dataclass(frozen=True)
+class MinJerkSegmentTable:
+    """type = "min_jerk": each of its `segments`, a rest-to-rest move at least MIN_JERK_SHORTEST_S long."""
+
+    t_start: bounded(float, 0.0, REFERENCE_TIME_LIMIT_S, "s", "the move's start")
+    t_end: bounded(float, 0.0, REFERENCE_TIME_LIMIT_S, "s", "the move's end, after t_start")
+    q_start: _reference_angle("where the move starts (where the segment before ended)")
+    q_end: _reference_angle("where the move ends")

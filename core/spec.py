@@ -156,6 +156,11 @@ class SpecReader:
         except msgspec.ValidationError as error:
             raise _spec_error(error, self.key, {**self._data, **extra}, target) from None
 
+    def part(self, *names: str) -> SpecReader:
+        """The keys `names` of this table (those it has), under the same key: a record of some of a
+        table's keys, the others read apart."""
+        return SpecReader({name: value for name, value in self._data.items() if name in names}, self.key)
+
     def table(self, name: str) -> SpecReader:
         if not self.has(name):
             return self._default(name, _REQUIRED)
@@ -203,8 +208,10 @@ def _spec_error(error: msgspec.ValidationError, key: str, data: object, target: 
     for name, index in _PATH_PART.findall(path):
         value = value[name] if name else value[int(index)]  # type: ignore[index]
     if bound := re.fullmatch(r"Expected `\w+` (.+)", problem):
+        if isinstance(value, float) and not math.isfinite(value):  # nan fails every bound: name the cause
+            return SpecError(full_key, f"must be finite, got {value!r}")
         return SpecError(full_key, f"must be {bound[1]}, got {value!r}")
-    if kinds := re.fullmatch(r"Expected `(\w+)`, got `(\w+)`", problem):
+    if kinds := re.fullmatch(r"Expected `(\w+)(?: \| null)?`, got `(\w+)`", problem):  # TOML has no null
         expected = _MSGSPEC_TYPES.get(kinds[1], kinds[1])
         return SpecError(full_key, f"expected {expected}, got {_type_name(value)}")
     if problem.startswith("Invalid enum value") and (choices := _literal_choices(target, path)):

@@ -15,11 +15,21 @@ from bridge import protocols
 from bridge.drive_config import BusTable
 from controller.registry import CONTROLLERS
 from core import scenario_schema as schema
+from core.references import CSV_SHORTEST_STEP_S
 from core.scenario import option_hint
 
 SCENARIO_TABLES = (("[scenario]", schema.RunTable), ("[model] (type = \"two_link\")", schema.TwoLinkTable),
-                   ("[plant] (generic keys; the others are FMU parameters by name)", schema.PlantStep),
-                   ("[plant.load_change]", schema.LoadChangeTable), ("[measurement.noise]", schema.NoiseTable),
+                   ("[plant] (generic keys; the others are FMU parameters by name: finite, of the type and "
+                    "within the min/max the FMU declares)", schema.PlantTable),
+                   ("[plant.load_change]", schema.LoadChangeTable),
+                   ("[[plant.disturbance]]", schema.DisturbanceTable),
+                   ("[[plant.disturbance]] `sinusoids` entries", schema.DisturbanceSinusoid),
+                   ("[[reference.joints]] `terms` entry, type = \"constant\"", schema.ConstantTerm),
+                   ("[[reference.joints]] `terms` entry, type = \"exponential\"", schema.ExponentialTerm),
+                   ("[[reference.joints]] `terms` entry, type = \"sinusoid\"", schema.SinusoidTerm),
+                   ("[[reference.joints]] `terms` entry, type = \"min_jerk\": its `segments` entries "
+                    f"(each at least {schema.MIN_JERK_SHORTEST_S:g} s long)", schema.MinJerkSegmentTable),
+                   ("[measurement.noise]", schema.NoiseTable),
                    ("[measurement.quantizer]", schema.QuantizerTable), ("[hardware]", schema.HardwareTable))
 JOINT_NAME_DEFAULT = "`joint1`, `joint2`, ..."  # what the generic reader gives a [[joints]] entry without a name
 
@@ -42,7 +52,8 @@ def _type(info: inspect.Type) -> tuple[str, str, str, str]:
         kind, unit, bounds, item_text = _type(info.item_type)
         return f"array of {kind}", unit, bounds, description or item_text
     if isinstance(info, inspect.UnionType):  # X | None: TOML has no null, so the key is optional
-        return _type(next(t for t in info.types if not isinstance(t, inspect.NoneType)))[:3] + (description,)
+        kind, unit, bounds, inner_text = _type(next(t for t in info.types if not isinstance(t, inspect.NoneType)))
+        return kind, unit, bounds, description or inner_text
     if isinstance(info, inspect.LiteralType):
         return "one of " + ", ".join(f"`{v!r}`".replace("'", '"') for v in info.values), unit, "", description
     kind = {inspect.IntType: "integer", inspect.FloatType: "number", inspect.StrType: "string",
@@ -78,7 +89,8 @@ def _options(name: str, options_class: type) -> list[str]:
     for field in dataclasses.fields(options_class):
         kind, _, bounds, _ = _type(inspect.type_info(option_hint(hints[field.name])))
         if "number" in kind:
-            bounds = f"finite, non-zero ones >= {schema.OPTION_SMALLEST:g} in magnitude"
+            bounds = (f"finite, within +-{schema.OPTION_FLOAT_LIMIT:g}, non-zero ones >= {schema.OPTION_SMALLEST:g} "
+                      "in magnitude")
         default = msgspec.json.encode(field.default).decode() if field.default != float("inf") else "inf"
         lines.append(f"| `{field.name}` | {kind} | {bounds} | `{default}` |")
     return lines + [""]
@@ -93,6 +105,9 @@ def generate() -> str:
              "## Scenario files", ""]
     for title, record in SCENARIO_TABLES:
         lines += _table(title, record)
+    lines += ["`[reference] csv = \"FILE.csv\"` instead of `joints`: a header, then rows of a time (s, within "
+              f"+-{schema.REFERENCE_TIME_LIMIT_S:g}, each at least {CSV_SHORTEST_STEP_S:g} s after the one before) "
+              f"and one angle per joint (rad, within +-{schema.REFERENCE_ANGLE_LIMIT_RAD:g}).", ""]
     lines += ["The controllers' options: the sign and size checks each controller adds (p and q odd with "
               "1/2 < q/p < 1, positive gains, one gain per joint) are its own (controller/*.py).", ""]
     for name, (_, options_class) in CONTROLLERS.items():

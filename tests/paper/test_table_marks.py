@@ -70,11 +70,13 @@ def test_compare_marks_a_clamped_run_with_its_count(tmp_path):
     assert "| mobayen [2] |" in metrics_tables(read_runs(out))  # the tables of the folder's report.md
 
 
-def test_compare_notes_a_run_that_stopped_before_its_first_period(tmp_path):
-    scenario = tmp_path / "unstable.toml"
-    scenario.write_text(f'include = "{PAPER}"\n[controllers.computed_torque]\nkp = [1e308, 1e308]\n'
-                        "kd = [1e308, 1e308]\n")
-    result = sofntsm("compare", str(scenario), "--bus", "direct", "--duration", "0.05", "--rerun", "none",
-                     "--controllers", "sofntsm", "computed_torque", "--out", str(tmp_path / "cmp"))
-    assert result.returncode == 3
-    assert "computed_torque (no row): ended in its safe state (t = 0.000000 s: the controller returned" in result.stdout
+def test_compare_notes_a_run_that_stopped_before_its_first_period(tmp_path, capsys, monkeypatch):
+    from sofntsm.cli import main
+    from tests.run.test_safety import nan_torque
+
+    nan_torque(monkeypatch)  # computed_torque's first torque is NaN
+    code = main(["compare", str(PAPER), "--bus", "direct", "--duration", "0.05", "--rerun", "none",
+                 "--controllers", "sofntsm", "computed_torque", "--out", str(tmp_path / "cmp")])
+    assert code == 3
+    assert "computed_torque (no row): ended in its safe state (t = 0.000000 s: the controller returned" in (
+        capsys.readouterr().out)

@@ -19,10 +19,27 @@ from sofntsm.cli import EXIT_BAD_INPUT, main
 PAPER = (Path(__file__).parents[2] / "scenarios" / "paper.toml").resolve()
 # Each record, where its table sits, and a valid table to start from where the paper has none.
 SCENARIO_RECORDS = [
-    (schema.RunTable, ("scenario",), {}), (schema.TwoLinkTable, ("model",), {}), (schema.PlantStep, ("plant",), {}),
+    (schema.RunTable, ("scenario",), {}), (schema.TwoLinkTable, ("model",), {}), (schema.PlantTable, ("plant",), {}),
     (schema.LoadChangeTable, ("plant", "load_change"), {}), (schema.HardwareTable, ("hardware",), {}),
     (schema.NoiseTable, ("measurement", "noise"), {"type": "gaussian", "variance": 1e-6, "hold_s": 1e-3, "seed": 1}),
     (schema.QuantizerTable, ("measurement", "quantizer"), {"q_lsb_rad": 1e-4, "qdot_lsb_rad_s": 1e-3}),
+]
+# Records of entries of arrays of tables: (record, key of the entry, a valid entry, the scenario's tables holding it).
+STILL = {"terms": [{"type": "constant", "value": 1.0}]}
+ENTRY_RECORDS = [
+    (schema.DisturbanceTable, "plant.disturbance[0]", {"joint": 1},
+     lambda entry: {"plant": {"disturbance": [entry]}}),
+    (schema.DisturbanceSinusoid, "plant.disturbance[0].sinusoids[0]", {"amplitude": 1.0, "omega_rad_s": 1.0},
+     lambda entry: {"plant": {"disturbance": [{"joint": 1, "sinusoids": [entry]}]}}),
+    (schema.ConstantTerm, "reference.joints[0].terms[0]", {"type": "constant", "value": 1.0},
+     lambda entry: {"reference": {"joints": [{"terms": [entry]}, STILL]}}),
+    (schema.ExponentialTerm, "reference.joints[0].terms[0]", {"type": "exponential", "amplitude": 1.0, "rate": 1.0},
+     lambda entry: {"reference": {"joints": [{"terms": [entry]}, STILL]}}),
+    (schema.SinusoidTerm, "reference.joints[0].terms[0]", {"type": "sinusoid", "amplitude": 1.0, "omega_rad_s": 1.0},
+     lambda entry: {"reference": {"joints": [{"terms": [entry]}, STILL]}}),
+    (schema.MinJerkSegmentTable, "reference.joints[0].terms[0].segments[0]",
+     {"t_start": 0.0, "t_end": 1.0, "q_start": 0.0, "q_end": 1.0},
+     lambda entry: {"reference": {"joints": [{"terms": [{"type": "min_jerk", "segments": [entry]}]}, STILL]}}),
 ]
 DRIVE_RECORDS = [(BusTable, "bus"), (Timing, "timing"), (JointDrive, "joints[0]")]
 
@@ -63,21 +80,30 @@ def _scenario_cases():
         key = ".".join(where)
         for name, info, array in _numbers(record):
             for what, value, problem in _bad_values(info):
-                yield pytest.param(where, {**base, name: [value, 1.0] if array else value},
+                yield pytest.param(_nested(where), {**base, name: [value, 1.0] if array else value},
                                    f"{key}.{name}" + ("[0]" if array else ""), problem, id=f"{key}.{name}: {what}")
-        yield pytest.param(where, {**base, "bogus": 1}, f"{key}.bogus", "unknown key", id=f"{key}: unknown key")
+        yield pytest.param(_nested(where), {**base, "bogus": 1}, f"{key}.bogus", "unknown key", id=f"{key}: unknown key")
+    for record, key, base, wrap in ENTRY_RECORDS:
+        for name, info, array in _numbers(record):
+            for what, value, problem in _bad_values(info):
+                yield pytest.param(wrap, {**base, name: value}, f"{key}.{name}", problem,
+                                   id=f"{record.__name__} {key}.{name}: {what}")
+        yield pytest.param(wrap, {**base, "bogus": 1}, f"{key}.bogus", "unknown key",
+                           id=f"{record.__name__} {key}: unknown key")
 
 
-def _nested(where: tuple[str, ...], table: dict) -> dict:
-    for part in reversed(where):
-        table = {part: table}
-    return table
+def _nested(where: tuple[str, ...]):
+    def wrap(table: dict) -> dict:
+        for part in reversed(where):
+            table = {part: table}
+        return table
+    return wrap
 
 
-@pytest.mark.parametrize("where, table, key, problem", list(_scenario_cases()))
-def test_generated_bad_scenario_is_one_line_naming_the_key(capsys, tmp_path, where, table, key, problem):
+@pytest.mark.parametrize("wrap, table, key, problem", list(_scenario_cases()))
+def test_generated_bad_scenario_is_one_line_naming_the_key(capsys, tmp_path, wrap, table, key, problem):
     scenario = tmp_path / "bad.toml"
-    scenario.write_text(f'include = "{PAPER}"\n' + tomli_w.dumps(_nested(where, table)))
+    scenario.write_text(f'include = "{PAPER}"\n' + tomli_w.dumps(wrap(table)))
     code = main(["run", str(scenario), "--bus", "direct", "--out", str(tmp_path / "out")])
     lines = capsys.readouterr().err.strip().splitlines()
     assert code == EXIT_BAD_INPUT and len(lines) == 1, lines
@@ -92,10 +118,27 @@ def test_generated_bad_scenario_is_one_line_naming_the_key(capsys, tmp_path, whe
     ("[controllers.sofntsm]\nmu = 1e-300\n", "controllers.sofntsm.mu", "must be 0 or at least 1e-06"),
     ("[controllers.sofntsm]\nk1 = [1e-300, 3.0]\n", "controllers.sofntsm.k1[0]", "must be 0 or at least 1e-06"),
     ("[controllers.sofntsm]\nk1 = [3.0, inf]\n", "controllers.sofntsm.k1[1]", "must be finite, got inf"),
+    ("[controllers.computed_torque]\nkp = [1e308, 1.0]\n", "controllers.computed_torque.kp[0]",
+     "must be <= 1000000.0, got 1e+308"),
+    ("[controllers.sofntsm]\nmu = 1e7\n", "controllers.sofntsm.mu", "must be <= 1000000.0"),
+    ("[plant]\nq0 = [9223372036854775808, 0.0]\n", "plant.q0[0]", "must be <= 100.0"),
+    ("[plant]\nqdot0 = [0.0, -1e308]\n", "plant.qdot0[1]", "must be >= -1000.0"),
+    ("[plant]\nq0 = [0.0]\n", "plant.q0", "expected 2 values (one per joint), got 1"),
+    ("[[plant.disturbance]]\njoint = 1\noffset = 1e308\n", "plant.disturbance[0].offset", "must be <= 1000000.0"),
+    ("[[plant.disturbance]]\njoint = 3\n", "plant.disturbance[0].joint", "must be 1..2, got 3"),
+    ("[[plant.disturbance]]\njoint = 1\nsinusoids = [{ amplitude = 1.0 }]\n", "plant.disturbance[0].sinusoids[0]",
+     "give exactly one of omega_rad_s or frequency_hz"),
+    ("[[plant.disturbance]]\njoint = 1\nsinusoids = [{ amplitude = 1.0, frequency_hz = nan }]\n",
+     "plant.disturbance[0].sinusoids[0].frequency_hz", "must be finite, got nan"),
+    ("[reference]\njoints = [{ terms = [{ type = \"sinusoid\", amplitude = 1e308, omega_rad_s = 1.0 }] }, "
+     "{ terms = [{ type = \"constant\", value = 1.0 }] }]\n", "reference.joints[0].terms[0].amplitude", "must be <= 1000.0"),
+    ("[reference]\njoints = [{ terms = [{ type = \"min_jerk\", segments = [{ t_start = 0.0, t_end = 1e-300, "
+     "q_start = 0.0, q_end = 1.0 }] }] }, { terms = [{ type = \"constant\", value = 1.0 }] }]\n",
+     "reference.joints[0].terms[0].segments[0].t_end", "the move must last at least 1e-06 s"),
     ("[controllers.sofntsm]\np = 10000001\n", "controllers.sofntsm.p", "must be <= 1000000, got 10000001"),
     ("[controllers.sofntsm]\nmu = -1.0\n", "controllers.sofntsm.mu", "mu must be a positive number"),
     ("[controllers.mobayen]\nk = nan\n", "controllers.mobayen.k", "must be finite, got nan"),
-    ("[hardware]\ntorque_limit_nm = [inf, 1.0]\n", "hardware.torque_limit_nm[0]", "must be <= 1000000.0"),
+    ("[hardware]\ntorque_limit_nm = [inf, 1.0]\n", "hardware.torque_limit_nm[0]", "must be finite, got inf"),
     ("[hardware]\ntorque_limit_nm = [1.0]\n", "hardware.torque_limit_nm", "expected 2 values"),
     ('[hardware]\nactuation = "later"\n', "hardware.actuation", "must be 'immediate' or 'next_period'"),
     ("[controllers.boukattaya]\nbogus = 1\n", "controllers.boukattaya.bogus", "unknown key"),

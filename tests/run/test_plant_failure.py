@@ -57,7 +57,8 @@ def test_a_plant_failure_in_the_direct_loop_is_a_safe_stop_with_the_trace_kept()
     assert [event.severity for event in result.events if "safe stop" in event.text] == ["error"]
 
 
-@pytest.mark.parametrize("plant_line", ["g = 1e30", "[[plant.disturbance]]\njoint = 1\noffset = 1e308"])
+# FMU parameters by name that the FMU declares no bounds for (the scenario's own keys are bounded)
+@pytest.mark.parametrize("plant_line", ["g = 1e30", "l1 = 1e300"])
 @pytest.mark.parametrize("bus", ["direct", "virtual"])
 def test_a_diverging_plant_safe_stops_with_its_trace_on_both_transports(tmp_path, bus, plant_line):
     scenario = tmp_path / "diverging.toml"

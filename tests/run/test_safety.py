@@ -97,12 +97,18 @@ def test_distinct_controller_signals_are_recorded_beside_the_others():
     assert {"s", "s_extra", "q", "tau", "q_true", "m2_actual"} <= set(result.trace.names())
 
 
-@pytest.mark.filterwarnings("ignore:overflow encountered")
-def test_cli_run_that_ends_in_a_safe_stop_exits_non_zero_and_keeps_its_trace(tmp_path, capsys):
-    # gains so large that the first torque overflows to infinity
+def nan_torque(monkeypatch) -> None:
+    """computed_torque returns NaN torques from its first period: a broken controller (gains within
+    their bounds give no such torque any more)."""
+    from controller.computed_torque import ComputedTorque
+
+    monkeypatch.setattr(ComputedTorque, "step", lambda self, t, q, qdot: np.full(self.n_joints, np.nan))
+
+
+def test_cli_run_that_ends_in_a_safe_stop_exits_non_zero_and_keeps_its_trace(tmp_path, capsys, monkeypatch):
+    nan_torque(monkeypatch)
     scenario = tmp_path / "unstable.toml"
-    scenario.write_text(f'include = "{PAPER}"\n[scenario]\ncontroller = "computed_torque"\n'
-                        "[controllers.computed_torque]\nkp = [1e308, 1e308]\nkd = [1e308, 1e308]\n")
+    scenario.write_text(f'include = "{PAPER}"\n[scenario]\ncontroller = "computed_torque"\n')
     out = tmp_path / "out"
     code = main(["run", str(scenario), "--out", str(out), "--duration", "0.05"])
     err = capsys.readouterr().err

@@ -54,7 +54,7 @@ def run_cli(capsys, tmp_path, scenario: Path, *extra: str):
     ("[plant]\nload_change = 1\n", "plant.load_change", "expected a table"),
     ("[[plant.disturbance]]\njoint = 3\n", "plant.disturbance[0].joint", "must be 1..2"),
     ("[[plant.disturbance]]\njoint = 1\nsinusoids = [" + "{ amplitude = 1.0, omega_rad_s = 1.0 }, " * 5 + "]\n",
-     "plant.disturbance[0].sinusoids", "more sinusoid terms than the plant FMU offers for joint 1 (4: d1_amp1..d1_amp4)"),
+     "plant.disturbance[0].sinusoids[4].amplitude", "more sinusoid terms than the plant FMU offers for joint 1 (4: d1_amp1..d1_amp4)"),
     # the reference
     ('[[reference.joints]]\nterms = [{ type = "ramp", slope = 1.0 }]\n', "reference.joints", "expected 2 joints"),
 ])

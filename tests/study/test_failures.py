@@ -9,9 +9,9 @@ from tests.study.studies import SCENARIOS, sofntsm, table_without_wall_time, wri
 
 DIVERGING = """
 [[axes]]
-key = "plant.q0[1]"
-values = [2.1, 1e6]
-"""  # q2(0) = 1e6 rad: the plant's state becomes non-finite in its first steps
+key = "plant.g"
+values = [9.81, 1e30]
+"""  # g = 1e30 m/s^2 (the FMU declares no bound): the plant's state becomes non-finite in its first steps
 
 
 def test_a_failing_point_is_recorded_with_its_reason_and_the_others_run(tmp_path):
@@ -20,7 +20,7 @@ def test_a_failing_point_is_recorded_with_its_reason_and_the_others_run(tmp_path
     assert result.returncode == 0, result.stderr
     assert "2 runs (2 on local), 1 failed" in result.stdout
     rows = table_without_wall_time(tmp_path / "out").to_pylist()
-    assert [row["plant.q0[1]"] for row in rows] == [2.1, 1e6]
+    assert [row["plant.g"] for row in rows] == [9.81, 1e30]
     assert rows[0]["error"] is None and rows[0]["safe_stop"] is None and rows[0]["iae_joint1"] > 0
     assert rows[1]["error"] is None and "non-finite" in rows[1]["safe_stop"]  # the plant's failure: a safe stop
     summary = (tmp_path / "out" / "summary.md").read_text()
