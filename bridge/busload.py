@@ -50,11 +50,12 @@ def cycle_load(payload_lengths: Iterable[int], period_s: float, bitrate: int) ->
 
 
 def check_bus_load(load: CycleLoad, max_percent: float, what: str) -> None:
-    """Refuse a cyclic load above max_percent of the bitrate, saying what would fit."""
+    """Refuse a cyclic load above max_percent of the bitrate, saying what would fit; `what` is the drive
+    file, the message names its key of the limit."""
     if load.percent > max_percent:
         period_min = load.bits_per_cycle / (load.bitrate * max_percent / 100.0)
         raise BusLoadError(
-            f"{what}: {load.frames_per_cycle} frames per {load.period_s * 1e3:g} ms period need "
+            f"{what}: bus.max_load_percent: {load.frames_per_cycle} frames per {load.period_s * 1e3:g} ms period need "
             f"{load.bits_per_cycle} bits (worst-case bit stuffing), {load.percent:.0f} % of "
             f"{load.bitrate / 1e3:g} kbit/s, over the {max_percent:g} % allowed; "
             f"use a period of at least {period_min * 1e3:.3f} ms, a higher bitrate, fewer joints "

@@ -53,7 +53,7 @@ class BusTable:
 
     bitrate: Annotated[int, Meta(description="CAN bit rate, one of " + ", ".join(map(str, STANDARD_BITRATES)),
                                  extra={"unit": "bit/s"})]
-    max_load_percent: Annotated[float, Meta(gt=0, le=100, description="refuse a configuration whose worst-case "
+    max_load_percent: Annotated[float, Meta(ge=1, le=100, description="refuse a configuration whose worst-case "
                                             "bus load exceeds this", extra={"unit": "%"})] = 100.0
 
 

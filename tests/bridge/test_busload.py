@@ -35,7 +35,7 @@ def test_a_load_the_bitrate_cannot_carry_is_refused(config, paper):
     with pytest.raises(BusLoadError) as error:
         Cia402Master(None, slow, paper.period_s)
     message = str(error.value)
-    assert message.startswith(f"{config.path}: 7 frames per 1 ms period need 705 bits (worst-case bit stuffing), "
+    assert message.startswith(f"{config.path}: bus.max_load_percent: 7 frames per 1 ms period need 705 bits (worst-case bit stuffing), "
                               "141 % of 500 kbit/s, over the 100 % allowed")
     assert "use a period of at least 1.410 ms" in message
     three = dataclasses.replace(config, joints=config.joints + (dataclasses.replace(config.joints[0], node_id=3),))
