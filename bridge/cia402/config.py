@@ -4,6 +4,10 @@ torque). Errors are SpecErrors naming the key (bridge.drive_config adds the file
 
 from __future__ import annotations
 
+import contextlib
+import logging
+import stat
+import struct
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -71,9 +75,75 @@ class Cia402Config(DriveConfig):
 def read_config(common: dict, root: SpecReader, joint_entries: Sequence[tuple[str, SpecReader]]) -> Cia402Config:
     path: Path = common["path"]
     eds_path = (path.parent / root.string("eds")).resolve()
-    if not eds_path.is_file():
-        raise SpecError("eds", f"no such file: {eds_path}")
-    return Cia402Config(**common, joints=_joints(joint_entries), eds_path=eds_path, timing=_timing(root.table("timing")))
+    joints = _joints(joint_entries)
+    check_eds(eds_path, joints[0].node_id if joints else 1)
+    return Cia402Config(**common, joints=joints, eds_path=eds_path, timing=_timing(root.table("timing")))
+
+
+MAX_EDS_BYTES = 16 * 2**20  # an EDS is text of some 10 kB
+DEVICE_TYPE = 0x1000  # CiA 301: the start-up reads it first (402 in its low word)
+
+
+@contextlib.contextmanager
+def _canopen_warnings():
+    """What canopen's loggers warn of meanwhile (a list of messages), kept from stderr."""
+    messages: list[str] = []
+    handler = logging.Handler(logging.WARNING)
+    handler.emit = lambda record: messages.append(record.getMessage())
+    logger = logging.getLogger("canopen")
+    propagate, logger.propagate = logger.propagate, False
+    logger.addHandler(handler)
+    try:
+        yield messages
+    finally:
+        logger.removeHandler(handler)
+        logger.propagate = propagate
+
+
+def check_eds(eds_path: Path, node_id: int) -> None:
+    """The EDS is a regular file canopen reads, with every object the master configures and the PDOs
+    carry (profile), those of a PDO of a type a frame can pack; else SpecError on `eds`, naming the EDS.
+    Checked when the drive file is read, so that no start-up meets a broken object dictionary."""
+    import canopen
+    from canopen.objectdictionary import ODVariable
+
+    from bridge.cia402 import profile
+
+    try:
+        info = eds_path.stat()
+    except FileNotFoundError:
+        raise SpecError("eds", f"no such file: {eds_path}") from None
+    except OSError as error:
+        raise SpecError("eds", f"{eds_path}: cannot be read: {error.strerror}") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise SpecError("eds", f"{eds_path}: is not a regular file (a folder, FIFO or device)")
+    if info.st_size > MAX_EDS_BYTES:
+        raise SpecError("eds", f"{eds_path}: is {info.st_size} bytes, more than an EDS may be ({MAX_EDS_BYTES})")
+    with _canopen_warnings() as warnings:
+        try:
+            od = canopen.import_od(str(eds_path), node_id)
+        except Exception as error:  # canopen's parser raises what configparser, int() and its own checks raise
+            first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+            raise SpecError("eds", f"{eds_path}: not a readable EDS ({type(error).__name__}: {first})") from None
+    if warnings:  # e.g. no [DeviceInfo]: the file is no EDS, though canopen reads on
+        raise SpecError("eds", f"{eds_path}: not a valid EDS ({warnings[0]})")
+    pdo_objects = {index for layout in (profile.TPDO_LAYOUT, profile.RPDO_LAYOUT) for objects in layout.values()
+                   for index in objects}
+    pdo_records = {base + number - 1 for layout, bases in ((profile.TPDO_LAYOUT, (0x1800, 0x1A00)),
+                                                           (profile.RPDO_LAYOUT, (0x1400, 0x1600)))
+                   for number in layout for base in bases}
+    needed = {DEVICE_TYPE, profile.CYCLE_PERIOD, profile.HEARTBEAT_PRODUCER, profile.CONTROLWORD,
+              profile.STATUSWORD, profile.MODES_OF_OPERATION, profile.MODES_OF_OPERATION_DISPLAY,
+              profile.MAX_TORQUE, profile.RATED_TORQUE} | pdo_objects | pdo_records
+    missing = sorted(index for index in needed if index not in od)
+    if missing:
+        raise SpecError("eds", f"{eds_path}: has no object {', '.join(f'0x{i:04X}' for i in missing)} "
+                               "(a CiA 402 drive in CST needs them)")
+    for index in sorted(pdo_objects):
+        variable = od[index]
+        code = ODVariable.STRUCT_TYPES.get(getattr(variable, "data_type", None))
+        if not isinstance(variable, ODVariable) or not isinstance(code, struct.Struct):
+            raise SpecError("eds", f"{eds_path}: object 0x{index:04X} is not a plain number a PDO can carry")
 
 
 def _timing(spec: SpecReader) -> Timing:
