@@ -9,7 +9,8 @@ import threading
 from pathlib import Path
 
 from sofntsm.cli_common import (EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK,  # noqa: F401
-                                EXIT_SAFE_STOP, bad_input_errors, bus_argument, bus_modes, fail, is_setup_failure)
+                                EXIT_SAFE_STOP, bad_input_errors, bus_argument, bus_modes, fail, install_sigterm_handler,
+                                is_setup_failure)
 
 RERUN_HELP = ("Rerun trace: an .rrd file, 'spawn' (a local viewer) or a viewer URL; 'none' for no trace "
               "(default: an .rrd in the output folder)")
@@ -160,20 +161,18 @@ def _handled(args: argparse.Namespace, **handler_kwargs) -> int:
         raise
 
 
-def _terminated(signum, frame) -> None:
-    raise KeyboardInterrupt  # unwinds as Ctrl-C does: no staging folder, no trace writer left behind
-
-
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     in_main_thread = threading.current_thread() is threading.main_thread()
     # first: SIGTERM while the parser imports the controllers (numpy) is an interruption too
-    previous = signal.signal(signal.SIGTERM, _terminated) if in_main_thread else None
+    handler, previous = install_sigterm_handler(argv[0] if argv else "") if in_main_thread else (None, None)
     try:
         try:
             args = build_parser().parse_args(argv)
         except KeyboardInterrupt:
             return fail(argv[0] if argv else "", "interrupted", EXIT_INTERRUPTED)
+        if handler is not None:
+            handler.begun = True  # from here on SIGTERM unwinds what the command started
         return dispatch(args)
     finally:
         if previous is not None:  # None: not ours to set (another thread, or a handler set outside Python)

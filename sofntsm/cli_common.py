@@ -6,7 +6,9 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import signal
 import sys
+import threading
 from pathlib import Path
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT, EXIT_SAFE_STOP = 0, 1, 2, 3
@@ -23,6 +25,56 @@ METRIC_LABELS = (("iae", "IAE (rad s)"), ("itae", "ITAE (rad s^2)"), ("isv", "IS
 
 class CommandError(ValueError):
     """Command-line arguments that do not go together (exit 2), as one line."""
+
+
+REDELIVER_S = 0.02  # SIGTERM during an import: sent again this much later, until it lands outside one
+
+
+class SigtermAsInterrupt:
+    """The SIGTERM handler of a command. Before the command has begun (`begun` False: the parser and
+    its imports run, nothing is written or started) the process ends at once with 130 and its line.
+    From then on SIGTERM unwinds as Ctrl-C does (KeyboardInterrupt), so no staging folder and no trace
+    writer is left behind; once only, so that a second SIGTERM does not break the clean-up the first
+    one started; and never inside an import, where the exception may be swallowed by the module's own
+    handlers (the run then went on) or make CPython exit by SIGINT (-2) whatever main returns: the
+    signal is sent again shortly, until it lands outside one."""
+
+    def __init__(self, command: str):
+        self.command, self.begun, self.raised = command, False, False
+        self._redelivery: threading.Timer | None = None
+
+    def __call__(self, signum, frame) -> None:
+        if not self.begun:
+            fail(self.command, "interrupted", EXIT_INTERRUPTED)
+            sys.stderr.flush()
+            os._exit(EXIT_INTERRUPTED)  # nothing to clean up yet; an exception could be swallowed by an import
+        if self.raised:
+            return
+        if _importing(frame):
+            if self._redelivery is None or not self._redelivery.is_alive():
+                self._redelivery = threading.Timer(REDELIVER_S, os.kill, (os.getpid(), signum))
+                self._redelivery.daemon = True
+                self._redelivery.start()
+            return
+        self.raised = True
+        raise KeyboardInterrupt
+
+
+def _importing(frame) -> bool:
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def install_sigterm_handler(command: str) -> tuple[SigtermAsInterrupt, object]:
+    """SIGTERM handled by a SigtermAsInterrupt from here on, and let through if the process was started
+    with it blocked (it arrives now); the handler and the one before, to restore."""
+    handler = SigtermAsInterrupt(command)
+    previous = signal.signal(signal.SIGTERM, handler)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+    return handler, previous
 
 
 def fail(command: str, message: str, code: int) -> int:

@@ -15,9 +15,8 @@ EXIT_INTERRUPTED = 130
 SEED = random.randrange(2**32)
 
 
-# SIGTERM after the parser (from ~0.3 s: the bus start-up, the run), then at random moments well into the run.
-# Not earlier: a SIGTERM while the parser's imports run may end in -2 though main returns 130 (CPython notes
-# a KeyboardInterrupt raised inside some C-level imports as unhandled and exits by SIGINT).
+# SIGTERM after the parser (from ~0.3 s: the bus start-up, the run), then at random moments well into the run;
+# the first moments (the parser's and the command's imports) are test_sigterm_early's.
 MOMENTS = ["0.6", "1.0"] + [f"random{k}" for k in range(8)]
 
 
