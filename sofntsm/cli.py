@@ -9,8 +9,8 @@ import threading
 from pathlib import Path
 
 from sofntsm.cli_common import (EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK,  # noqa: F401
-                                EXIT_SAFE_STOP, bad_input_errors, bus_argument, bus_modes, fail, install_sigterm_handler,
-                                is_setup_failure)
+                                EXIT_SAFE_STOP, bad_input_errors, bus_argument, bus_modes, end_interrupted_process, fail,
+                                install_sigterm_handler, is_setup_failure)
 
 RERUN_HELP = ("Rerun trace: an .rrd file, 'spawn' (a local viewer) or a viewer URL; 'none' for no trace "
               "(default: an .rrd in the output folder)")
@@ -162,7 +162,13 @@ def _handled(args: argparse.Namespace, **handler_kwargs) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+    code = _main(sys.argv[1:] if argv is None else argv)
+    if argv is None and code == EXIT_INTERRUPTED:
+        end_interrupted_process()  # the process of a command line, not a caller's main([...])
+    return code
+
+
+def _main(argv: list[str]) -> int:
     in_main_thread = threading.current_thread() is threading.main_thread()
     # first: SIGTERM while the parser imports the controllers (numpy) is an interruption too
     handler, previous = install_sigterm_handler(argv[0] if argv else "") if in_main_thread else (None, None)

@@ -46,8 +46,7 @@ class SigtermAsInterrupt:
     def __call__(self, signum, frame) -> None:
         if not self.begun:
             fail(self.command, "interrupted", EXIT_INTERRUPTED)
-            sys.stderr.flush()
-            os._exit(EXIT_INTERRUPTED)  # nothing to clean up yet; an exception could be swallowed by an import
+            end_interrupted_process()  # nothing to clean up yet; an exception could be swallowed by an import
         if self.raised:
             return
         if _importing(frame):
@@ -75,6 +74,15 @@ def install_sigterm_handler(command: str) -> tuple[SigtermAsInterrupt, object]:
     previous = signal.signal(signal.SIGTERM, handler)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
     return handler, previous
+
+
+def end_interrupted_process() -> None:
+    """Exit 130 now, the command's clean-up done: the interpreter's own finalization (module teardown,
+    its threads' ends) can take most of a second on a loaded machine, and an interrupted command
+    has nothing left to write."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(EXIT_INTERRUPTED)
 
 
 def fail(command: str, message: str, code: int) -> int:
