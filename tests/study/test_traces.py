@@ -11,13 +11,13 @@ from tests.study.studies import sofntsm, table_without_wall_time, write_study
 
 AXES = """
 [[axes]]
-key = "plant.q0[1]"
-values = [2.1, 1e6]
+key = "plant.g"
+values = [9.81, 1e8]
 
 [[axes]]
 key = "plant.load_change.m2"
 values = [1.5, 3.0]
-"""  # 4 points; q2(0) = 1e6 rad diverges (a safe stop): points 1 and 3 fail
+"""  # 4 points; g = 1e8 m/s^2 diverges in its third period (a safe stop with a trace): points 1 and 3 fail
 
 
 @pytest.fixture(scope="module")
