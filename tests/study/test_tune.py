@@ -104,10 +104,12 @@ def completed_trials(journal) -> list:
 
 
 def test_a_killed_tuning_resumes_keeping_its_trials_up_to_the_total(tmp_path):
+    # enough trials that the kill lands before the end even when reading the journal is slow (a loaded machine)
+    total = 20
     study = two_objectives(tmp_path)
     out = tmp_path / "out"
     # its own session: the kill reaches the tuning and its pool workers, nothing else
-    process = subprocess.Popen([sys.executable, "-m", "sofntsm.cli", "tune", str(study), "--trials", "8",
+    process = subprocess.Popen([sys.executable, "-m", "sofntsm.cli", "tune", str(study), "--trials", str(total),
                                 "--workers", "1", "--out", str(out)], start_new_session=True,
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
@@ -120,21 +122,21 @@ def test_a_killed_tuning_resumes_keeping_its_trials_up_to_the_total(tmp_path):
         os.killpg(process.pid, signal.SIGKILL)
         process.wait()
     before = {trial.number: (trial.params, trial.values) for trial in completed_trials(out / "optuna.journal")}
-    assert 3 <= len(before) < 8 and not (out / "trials.parquet").exists()
+    assert 3 <= len(before) < total and not (out / "trials.parquet").exists()
 
-    again = sofntsm("tune", str(study), "--trials", "8", "--workers", "1", "--out", str(out))
+    again = sofntsm("tune", str(study), "--trials", str(total), "--workers", "1", "--out", str(out))
     assert again.returncode == 2 and "--resume" in again.stderr  # never silently over an earlier tuning
 
-    resumed = sofntsm("tune", str(study), "--trials", "8", "--workers", "1", "--out", str(out), "--resume")
+    resumed = sofntsm("tune", str(study), "--trials", str(total), "--workers", "1", "--out", str(out), "--resume")
     assert resumed.returncode == 0, resumed.stderr
-    assert f"8 trials ({8 - len(before)} on local, {len(before)} kept from before)" in resumed.stdout
+    assert f"{total} trials ({total - len(before)} on local, {len(before)} kept from before)" in resumed.stdout
     rows = pq.read_table(out / "trials.parquet").to_pylist()
-    assert [row["trial"] for row in rows] == list(range(8)) and all(row["state"] == "complete" for row in rows)
+    assert [row["trial"] for row in rows] == list(range(total)) and all(row["state"] == "complete" for row in rows)
     for number, (params, values) in before.items():
         assert {key: rows[number][key] for key in params} == params
         assert [rows[number]["iae"], rows[number]["isv"]] == values
     # NSGA-II's first generation: the resumed tuning drew what one in one go does
-    whole = tune(study, 8, workers=1, out_dir=tmp_path / "whole")
+    whole = tune(study, total, workers=1, out_dir=tmp_path / "whole")
     assert whole.trials.equals(pq.read_table(out / "trials.parquet"))
 
 
