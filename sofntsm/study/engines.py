@@ -1,6 +1,7 @@
 """Where a study's runs execute: a local process pool (the default), a Dask cluster or a Ray cluster.
 Each engine runs study.job.run_job on every job and yields (job index, result) as runs complete; the
-caller orders them by point. Every worker process keeps one plant FMU across its runs.
+caller orders them by point. Every worker process keeps one plant FMU across its runs. Dask and Ray
+get the jobs a few to a task (study.chunks), the local pool one at a time (its round trip is short).
 
 Dask and Ray are optional extras, imported only when chosen. Without --address each starts a local
 cluster on loopback with `workers` processes and ends it afterwards; with one it connects to that
@@ -20,6 +21,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 
+from sofntsm.study.chunks import chunk_size, chunks, run_chunk
 from sofntsm.study.job import Job, run_job
 
 ENGINES = ("local", "dask", "ray")
@@ -146,12 +148,14 @@ def worker_died(job: Job) -> dict:
             "error": f"the worker process died running {job.scenario_file} with {job.controller}"}
 
 
-def _dask(jobs: list[Job], workers: int, address: str | None, function: Callable[[Job], dict] = run_job
-          ) -> Iterator[tuple[int, dict]]:
-    """A worker that dies has its task retried on another (Dask's allowed-failures): a task that
-    shared the worker with the one that kills it counts those deaths too, so a run Dask gives up on
-    gets one more submission of its own before it is recorded as failed. The local cluster's
-    scheduler gives a worker no more tasks than it has threads (worker-saturation 1), so none share."""
+def _dask(jobs: list[Job], workers: int, address: str | None, function: Callable[[Job], dict] = run_job,
+          chunk: int | None = None) -> Iterator[tuple[int, dict]]:
+    """The jobs in chunks (study.chunks), `chunk` jobs a task or as many as fit the cluster's threads.
+    A worker that dies has its task retried on another (Dask's allowed-failures): a task that shared
+    the worker with the one that kills it counts those deaths too, so a chunk Dask gives up on has
+    each of its jobs submitted once more alone, and a job that kills that one too is recorded as
+    failed. The local cluster's scheduler gives a worker no more tasks than it has threads
+    (worker-saturation 1), so none share."""
     import distributed
     from distributed import Client, as_completed
 
@@ -165,23 +169,27 @@ def _dask(jobs: list[Job], workers: int, address: str | None, function: Callable
             cluster.close()
         raise EngineUnavailable(f"dask: cannot reach the scheduler {address or 'of the local cluster'}: {error}") from None
     try:
-        futures = [client.submit(function, job, pure=False) for job in jobs]
-        index = {future.key: i for i, future in enumerate(futures)}
-        resubmitted: set[int] = set()
-        completed = as_completed(futures)
+        threads = sum(worker["nthreads"] for worker in client.scheduler_info()["workers"].values())
+        size = chunk or chunk_size(len(jobs), max(workers, threads))
+        sent: dict[str, tuple[tuple[int, ...], bool]] = {}  # future key: (job indices, the jobs' last try)
+
+        def submit(indices: tuple[int, ...], last: bool):
+            future = client.submit(run_chunk, function, [jobs[i] for i in indices], pure=False)
+            sent[future.key] = (indices, last)
+            return future
+
+        completed = as_completed([submit(indices, False) for indices in chunks(list(range(len(jobs))), size)])
         for future in completed:
-            i = index[future.key]
+            indices, last = sent.pop(future.key)
             try:
-                result = future.result()
+                results = future.result()
             except distributed.KilledWorker:
-                if i not in resubmitted:
-                    resubmitted.add(i)
-                    again = client.submit(function, jobs[i], pure=False)
-                    index[again.key] = i
-                    completed.add(again)
+                if not last:
+                    for i in indices:
+                        completed.add(submit((i,), True))
                     continue
-                result = worker_died(jobs[i])
-            yield i, result
+                results = [worker_died(jobs[indices[0]])]
+            yield from zip(indices, results)
     finally:
         if cluster is not None:
             # a nanny still restarting a killed worker fails the cluster's close (distributed asserts
@@ -195,11 +203,13 @@ def _dask(jobs: list[Job], workers: int, address: str | None, function: Callable
             cluster.close()
 
 
-def _ray(jobs: list[Job], workers: int, address: str | None, function: Callable[[Job], dict] = run_job
-         ) -> Iterator[tuple[int, dict]]:
-    """A worker that dies (killed, or a crash in the FMU's C code) has its run retried once, on a new
-    worker (Ray's max_retries counts exactly these system failures, not exceptions, which run_job
-    returns as results); a run that kills its worker again is recorded as failed."""
+def _ray(jobs: list[Job], workers: int, address: str | None, function: Callable[[Job], dict] = run_job,
+         chunk: int | None = None) -> Iterator[tuple[int, dict]]:
+    """The jobs in chunks (study.chunks), `chunk` jobs a task or as many as fit the cluster's CPUs.
+    A worker that dies (killed, or a crash in the FMU's C code) has each job of its chunk retried
+    once, alone, on a new worker (Ray's own retries are off: they would send the chunk whole); a job
+    that kills its worker again is recorded as failed. Exceptions never end a task: run_job returns
+    them as results."""
     import ray
     from ray.exceptions import WorkerCrashedError
 
@@ -207,18 +217,28 @@ def _ray(jobs: list[Job], workers: int, address: str | None, function: Callable[
     if owned:
         _ray_init(workers, address)
     try:
-        remote = ray.remote(num_cpus=1, max_retries=1)(function)
-        refs = [remote.remote(job) for job in jobs]
-        index = {ref: i for i, ref in enumerate(refs)}
-        pending = list(refs)
+        remote = ray.remote(num_cpus=1, max_retries=0)(run_chunk)
+        size = chunk or chunk_size(len(jobs), max(workers, int(ray.cluster_resources().get("CPU", 1))))
+        sent: dict = {}  # object ref: (job indices, the jobs' last try)
+
+        def submit(indices: tuple[int, ...], last: bool):
+            ref = remote.remote(function, [jobs[i] for i in indices])
+            sent[ref] = (indices, last)
+            return ref
+
+        pending = [submit(indices, False) for indices in chunks(list(range(len(jobs))), size)]
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             for ref in done:
+                indices, last = sent.pop(ref)
                 try:
-                    result = ray.get(ref)
+                    results = ray.get(ref)
                 except WorkerCrashedError:
-                    result = worker_died(jobs[index[ref]])
-                yield index[ref], result
+                    if not last:
+                        pending += [submit((i,), True) for i in indices]
+                        continue
+                    results = [worker_died(jobs[indices[0]])]
+                yield from zip(indices, results)
     finally:
         if owned:
             ray.shutdown()

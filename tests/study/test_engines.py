@@ -34,11 +34,18 @@ def test_the_table_has_a_row_per_point_and_controller_in_point_order(local_one_w
     assert iae[0] != iae[2] and all(value > 0 for value in iae)
 
 
-@pytest.mark.parametrize("engine, workers", [("local", 2), ("dask", 2), ("ray", 2)])
-def test_every_engine_gives_the_same_table(engine, workers, small_study, local_one_worker, tmp_path):
+@pytest.mark.parametrize("engine, workers, tasks_per_worker", [("local", 2, None), ("dask", 2, None), ("ray", 2, None),
+                                                              ("dask", 2, 2), ("ray", 2, 2)])
+def test_every_engine_gives_the_same_table(engine, workers, tasks_per_worker, small_study, local_one_worker, tmp_path,
+                                           monkeypatch):
     module = {"local": "concurrent", "dask": "distributed", "ray": "ray"}[engine]
     if importlib.util.find_spec(module) is None:  # scripts/install.sh installs both extras: CI has them
         pytest.fail(f"{engine} is not installed: pip install -e '.[study-{engine}]'")
+    if tasks_per_worker is not None:  # the 16 runs in chunks of 4, as a large study's would go
+        from sofntsm.study import chunks
+
+        monkeypatch.setattr(chunks, "TASKS_PER_WORKER", tasks_per_worker)
+        assert chunks.chunk_size(16, workers) == 4
     sweep(small_study, engine, workers, out_dir=tmp_path / "out", progress=False)
     assert table_without_wall_time(tmp_path / "out").equals(local_one_worker)
 

@@ -58,8 +58,9 @@ def test_a_bad_axis_is_one_line_naming_file_and_key_with_exit_2(tmp_path, axis, 
     assert not (tmp_path / "out" / "results").exists()  # nothing ran
 
 
-@pytest.mark.parametrize("engine, workers", [("local", 1), ("local", 2), ("dask", 2), ("ray", 2)])
-def test_a_run_that_kills_its_worker_process_is_recorded_and_the_others_complete(engine, workers):
+@pytest.mark.parametrize("engine, workers, chunk", [("local", 1, None), ("local", 2, None), ("dask", 2, 1),
+                                                   ("ray", 2, 1), ("dask", 2, 3), ("ray", 2, 3)])
+def test_a_run_that_kills_its_worker_process_is_recorded_and_the_others_complete(engine, workers, chunk):
     from sofntsm.study import engines
     from sofntsm.study.job import Job
     from tests.study.crashing import run_or_die
@@ -69,7 +70,7 @@ def test_a_run_that_kills_its_worker_process_is_recorded_and_the_others_complete
         results = dict(engines._local(jobs, workers, function=run_or_die))
     else:
         run = engines._dask if engine == "dask" else engines._ray
-        results = dict(run(jobs, workers, None, function=run_or_die))
+        results = dict(run(jobs, workers, None, function=run_or_die, chunk=chunk))  # 3: job 3 shares a task
     assert sorted(results) == list(range(7))
     assert results[3]["error"] == "the worker process died running p3.toml with die"
     assert all(results[i]["echo"] == f"k{i}" and results[i]["error"] is None for i in range(7) if i != 3)
@@ -83,8 +84,9 @@ def test_a_missing_base_scenario_names_the_study_key(tmp_path):
                                      f"{SCENARIOS / 'no_such_scenario.toml'}: no such file")
 
 
-@pytest.mark.parametrize("engine, workers", [("local", 1), ("local", 2), ("dask", 2), ("ray", 2)])
-def test_a_worker_killed_mid_run_has_its_run_retried_once_and_completed(engine, workers, tmp_path):
+@pytest.mark.parametrize("engine, workers, chunk", [("local", 1, None), ("local", 2, None), ("dask", 2, 1),
+                                                   ("ray", 2, 1), ("dask", 2, 3), ("ray", 2, 3)])
+def test_a_worker_killed_mid_run_has_its_run_retried_once_and_completed(engine, workers, chunk, tmp_path):
     import os
     import signal
     import threading
@@ -112,7 +114,7 @@ def test_a_worker_killed_mid_run_has_its_run_retried_once_and_completed(engine, 
             results.update(engines._local(jobs, workers, function=run_or_wait_to_be_killed))
         else:
             run = engines._dask if engine == "dask" else engines._ray
-            results.update(run(jobs, workers, None, function=run_or_wait_to_be_killed))
+            results.update(run(jobs, workers, None, function=run_or_wait_to_be_killed, chunk=chunk))
 
     results: dict = {}
     killer = threading.Thread(target=kill_the_worker, daemon=True)
