@@ -9,11 +9,14 @@ Each engine runs the same N points (a grid over the payload m2). A cluster is st
 time then counts from the submission of the first run to the last result, as the local pool's does
 (whose start, a fork server and its workers, is inside it); both are printed, the overhead per point
 once started and with the start-up spread over the N points. "steady" is the rate after the first
-result. The engines take turns, R rounds, and every figure is the median over the rounds, so a load
-that comes and goes hits all of them alike. Printed against the baseline of the same run: the
-local pool's scaling from 1 to W workers (the target is >= 1.7x at W = 2, which a shared or loaded
-machine cannot show) and each cluster's overhead per point against the local pool at W workers (the
-target is <= 10 % at 5 s points, once started), with the load average before and after. Run it on a quiet machine for numbers to quote."""
+result; "outside the runs" is the workers' time (wall time x W) less the runs' own wall times, per
+point: what the engine costs a point, less sensitive to the load than the wall times. The engines
+take turns, R rounds, and every figure is the median over the rounds, so a load that comes and goes
+hits all of them alike. Printed against the baseline of the same run: the local pool's scaling from
+1 to W workers (the target is >= 1.7x at W = 2, which a shared or loaded machine cannot show) and
+each cluster's overhead per point against the local pool at W workers (the target is <= 10 % at 5 s
+points, once started), with the load average before and after. Run it on a quiet machine for
+numbers to quote."""
 
 from __future__ import annotations
 
@@ -46,18 +49,20 @@ def jobs_of(folder: Path, n_points: int) -> list[Job]:
     return [Job(p.key("sofntsm"), str(p.scenario_file), "sofntsm", study.metrics) for p in points]
 
 
-def timed(jobs: list[Job], engine: str, workers: int) -> tuple[float, float, float, float]:
-    """(start-up s, wall time s once started, time to the first result s, s per point after it)."""
+def timed(jobs: list[Job], engine: str, workers: int) -> tuple[float, float, float, float, float]:
+    """(start-up s, wall time s once started, time to the first result s, s per point after it, the
+    runs' own wall times summed s)."""
     started = time.perf_counter()
     with engine_session(engine, workers, None) as address:
         startup = time.perf_counter() - started
         started = time.perf_counter()
-        first = None
+        first, busy = None, 0.0
         for _, result in run_jobs(jobs, engine, workers, address):
             assert result["error"] is None, result["error"]
             first = first or time.perf_counter() - started
+            busy += result["wall_time_s"]
         total = time.perf_counter() - started
-    return startup, total, first, (total - first) / (len(jobs) - 1)
+    return startup, total, first, (total - first) / (len(jobs) - 1), busy
 
 
 def installed(engine: str) -> bool:
@@ -86,12 +91,14 @@ def main() -> None:
     steadies: dict[tuple[str, int], list[float]] = {config: [] for config in configs}
     firsts: dict[tuple[str, int], list[float]] = {config: [] for config in configs}
     startups: dict[tuple[str, int], list[float]] = {config: [] for config in configs}
+    idles: dict[tuple[str, int], list[float]] = {config: [] for config in configs}
     with tempfile.TemporaryDirectory() as folder:
         jobs = jobs_of(Path(folder), args.points)
         print(f"{args.points} points of the 5 s paper scenario, {args.repeats} rounds; before: {load_text()}")
         for round_ in range(args.repeats):
             for config in configs:
-                startup, wall, first, steady = timed(jobs, *config)
+                startup, wall, first, steady, busy = timed(jobs, *config)
+                idles[config].append((wall * config[1] - busy) / args.points)
                 startups[config].append(startup)
                 walls[config].append(wall)
                 firsts[config].append(first)
@@ -103,11 +110,13 @@ def main() -> None:
     wall = {config: statistics.median(values) for config, values in walls.items()}
     steady = {config: statistics.median(values) for config, values in steadies.items()}
     startup = {config: statistics.median(values) for config, values in startups.items()}
+    idle = {config: statistics.median(values) for config, values in idles.items()}
     for config in configs:
         print(f"{config[0]:5s} {config[1]} worker(s): {args.points / wall[config]:6.2f} points/s "
               f"(median of {min(walls[config]):.2f}-{max(walls[config]):.2f} s), "
               f"first result after {statistics.median(firsts[config]):.2f} s, steady {1 / steady[config]:6.2f} points/s"
-              + (f", start-up {startup[config]:.2f} s" if config[0] != "local" else ""))
+              + (f", start-up {startup[config]:.2f} s" if config[0] != "local" else "")
+              + f"; {idle[config] * 1e3:.0f} ms a point outside the runs")
     base, pool = ("local", 1), ("local", args.workers)
     scaling = wall[base] / wall[pool]
     verdict = "meets" if scaling >= SCALING_TARGET else "does not meet"
