@@ -42,6 +42,9 @@ def run_jobs(jobs: list[Job], engine: str = "local", workers: int = 1, address: 
     return _dask(jobs, workers, address) if engine == "dask" else _ray(jobs, workers, address)
 
 
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 def _local(jobs: list[Job], workers: int, function: Callable[[Job], dict] = run_job) -> Iterator[tuple[int, dict]]:
     """concurrent.futures' process pool, at most `workers` runs in flight. Its workers come from a
     fork server: a fork of this process would copy the locks of whatever threads run beside the study
@@ -50,6 +53,11 @@ def _local(jobs: list[Job], workers: int, function: Callable[[Job], dict] = run_
     A worker process that dies (a crash in the FMU's C code, the OOM killer) breaks the whole pool:
     the runs then in flight are suspects, run again one at a time in a new pool; the one that breaks
     it alone is recorded as failed, the others get their results, and the study goes on."""
+    # one thread of BLAS per run, as Dask's nanny and Ray set for their workers: OpenBLAS's own
+    # threads on top of the pool's processes only compete for the cores (on a loaded 2-core machine 2
+    # workers ran slower than 1); set before the fork server starts (the workers inherit it); a user's wins
+    for name in BLAS_THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
     queue = deque(range(len(jobs)))
     suspects: set[int] = set()
     while queue:
