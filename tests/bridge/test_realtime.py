@@ -91,8 +91,10 @@ def test_the_real_time_section_runs_with_the_collector_frozen(paper, config):
         if k == 10:
             frozen.append(gc.get_freeze_count())
 
-    with InProcessBus(scenario, config, mode="realtime") as setup:
+    # what is tested is the collector, not the timing: watchdogs wide enough for a loaded machine
+    timing = with_timing(config, tpdo_missing_periods=1000, sync_missing_periods=2000, rpdo_missing_periods=2000)
+    with InProcessBus(scenario, timing, mode="realtime") as setup:
         result = run(scenario, setup.master, on_step=count)
-    assert result.safe_stop is None
+    assert result.safe_stop is None, result.safe_stop
     assert frozen[0] > 10_000  # the modules, functions and set-up of the whole process
     assert gc.get_freeze_count() == 0
