@@ -53,6 +53,20 @@ class BusMaster(Protocol):
         """stop(), then end the session with the drives."""
 
 
+class PlantSideViews:
+    """A bus master's diagnostics() and events(): the plant side's (the callables a master was given
+    where the virtual drives run in this process, as `_diagnostics` and `_events`), empty with real drives."""
+
+    _diagnostics: Callable[[], dict] | None = None
+    _events: Callable[[], list] | None = None
+
+    def diagnostics(self) -> dict:
+        return self._diagnostics() if self._diagnostics is not None else {}
+
+    def events(self) -> list:
+        return self._events() if self._events is not None else []
+
+
 class VirtualDrives(Protocol):
     """The plant side: virtual drives of all joints around one PlantFmu, on one bus."""
 

@@ -47,14 +47,14 @@ from bridge.cia402.pdo import PdoLayout, cycle_frame_lengths
 from bridge.cia402.plausibility import Plausibility
 from bridge.cia402.startup import Cia402Startup
 from bridge.cia402.watchdogs import Watchdogs
-from bridge.protocols import DriveSetupError
+from bridge.protocols import DriveSetupError, PlantSideViews
 from bridge.statistics import BusTraffic, bus_report
 from bridge.timing import MODES, CycleTimes, Mode, freeze_collector, period_us, release_collector
 from bridge.wire import WireCounters
 from core.hardware import JointSample, SafeStop, check_torque
 
 
-class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
+class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
     """HardwareInterface over a CAN bus. One instance per bus; start() may be called again after stop().
 
     diagnostics: where the plant side's true state comes from when it is in this process (the
@@ -295,12 +295,6 @@ class Cia402Master(Cia402Startup, CyclicExchange, Watchdogs):
                     node.nmt.state = "STOPPED"
                 except can.CanError:
                     pass
-
-    def diagnostics(self) -> dict[str, np.ndarray | float]:
-        return self._diagnostics() if self._diagnostics is not None else {}
-
-    def events(self) -> list:
-        return self._events() if self._events is not None else []
 
     def __enter__(self) -> "Cia402Master":
         return self

@@ -31,7 +31,7 @@ from bridge.drive_config import DriveConfigError
 from bridge.mit.codec import (ENTER_MOTOR_MODE, EXIT_MOTOR_MODE, P_BITS, REPLY_LENGTH, V_BITS, MitCodec,
                               cycle_frame_lengths, pack_command)
 from bridge.mit.config import MitConfig
-from bridge.protocols import DriveSetupError
+from bridge.protocols import DriveSetupError, PlantSideViews
 from bridge.statistics import BusTraffic, bus_report
 from bridge.timing import MODES, CycleTimes, Mode, freeze_collector, period_us, release_collector
 from bridge.wire import SentFrames, WireCounters, is_unsupported
@@ -41,7 +41,7 @@ P_TOP, V_TOP = (1 << P_BITS) - 1, (1 << V_BITS) - 1
 ENTER_RETRY_S = 1.0  # start-up: "enter motor mode" again to a drive that has not answered (s)
 
 
-class MitMaster:
+class MitMaster(PlantSideViews):
     """HardwareInterface over one bus of MIT-mode drives; start() may be called again after stop().
 
     diagnostics, events: the plant side's, where it is in this process (the virtual drives); None
@@ -291,12 +291,6 @@ class MitMaster:
 
     def close(self) -> None:
         self.stop()
-
-    def diagnostics(self) -> dict[str, np.ndarray | float]:
-        return self._diagnostics() if self._diagnostics is not None else {}
-
-    def events(self) -> list:
-        return self._events() if self._events is not None else []
 
     def report(self) -> dict:
         return bus_report(self.bus_name, self.mode, self.actuation, self._k, self.period_s, self.cycle_load,

@@ -29,7 +29,7 @@ from bridge.odrive import cansimple as cs
 from bridge.odrive.checks import EstimateChecks
 from bridge.odrive.codec import OdriveCodec
 from bridge.odrive.config import OdriveConfig
-from bridge.protocols import DriveSetupError
+from bridge.protocols import DriveSetupError, PlantSideViews
 from bridge.statistics import BusTraffic, bus_report
 from bridge.timing import MODES, CycleTimes, Mode, PeriodError, freeze_collector, period_us, release_collector
 from bridge.wire import SentFrames, WireCounters
@@ -51,7 +51,7 @@ def _frame(node_id: int, cmd: int, data: bytes = b"", remote: bool = False) -> c
     return msg
 
 
-class OdriveMaster(EstimateChecks):
+class OdriveMaster(PlantSideViews, EstimateChecks):
     """HardwareInterface over a CAN bus of ODrive axes. One instance per bus; start() may follow stop().
 
     diagnostics, events: the plant side's, where it is in this process (the virtual drives); None
@@ -329,12 +329,6 @@ class OdriveMaster(EstimateChecks):
 
     def close(self) -> None:
         self.stop()
-
-    def diagnostics(self) -> dict[str, np.ndarray | float]:
-        return self._diagnostics() if self._diagnostics is not None else {}
-
-    def events(self) -> list:
-        return self._events() if self._events is not None else []
 
     def __enter__(self) -> "OdriveMaster":
         return self

@@ -18,6 +18,7 @@ from cantools.database.can import Database, Message, Node, Signal
 from cantools.database.conversion import BaseConversion
 
 from bridge.drive_config import DriveConfig
+from bridge.protocols import PlantSideViews
 from bridge.timing import CycleTimes
 from bridge.wire import WireCounters
 from core.hardware import JointSample, SafeStop, check_torque, plant_diagnostics, plant_events
@@ -63,7 +64,7 @@ class ToyCodec:
         return np.array(wire, dtype=float)
 
 
-class ToyMaster:
+class ToyMaster(PlantSideViews):
     def __init__(self, bus, config: ToyConfig, period_s: float, actuation: str, diagnostics, events, bus_name: str):
         if actuation != "immediate":
             raise ValueError("the toy protocol applies torques at once: actuation must be 'immediate'")
@@ -107,11 +108,6 @@ class ToyMaster:
     def applied(self) -> np.ndarray:
         return self._applied
 
-    def diagnostics(self) -> dict:
-        return self._diagnostics() if self._diagnostics is not None else {}
-
-    def events(self) -> list:
-        return self._events() if self._events is not None else []
 
     def stop(self) -> None:
         pass  # the toy drives hold no torque between requests
