@@ -112,13 +112,14 @@ def fmi3_model_description(token: str) -> str:
 """
 
 
-def fmi3_build_description(source_files: list[str], libraries: list[str]) -> str:
+def fmi3_build_description(source_files: list[str], libraries: list[str],
+                           model_identifier: str = MODEL_IDENTIFIER) -> str:
     files = "\n".join(f'      <SourceFile name="{name}"/>' for name in source_files)
     # external: the libraries come with the platform, not in the FMU's sources
     links = "".join(f'\n    <Library name="{name}" external="true"/>' for name in libraries)
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiBuildDescription fmiVersion="3.0">
-  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}">
+  <BuildConfiguration modelIdentifier="{model_identifier}">
     <SourceFileSet language="C11">
 {files}
     </SourceFileSet>{links}

@@ -9,7 +9,7 @@ from pathlib import Path
 from .. import build as base
 from .. import model_description as base_md
 from .arm_file import ARM_FILE, arm_file_text
-from .model_description import MODEL_IDENTIFIER, fmi2_model_description, fmi3_build_description, fmi3_model_description
+from .model_description import MODEL_IDENTIFIER, fmi2_model_description, fmi3_model_description
 from .urdf_reader import Arm, read_urdf
 from .variables import variables_def
 
@@ -42,7 +42,8 @@ def urdf_fmu_contents(arm: Arm, fmi_version: int = 3) -> dict[str, bytes]:
     compiled = CORE_SOURCES + MODEL_SOURCES + [name for name in glue if name.endswith(".c")]
     if fmi_version == 3:
         files["modelDescription.xml"] = fmi3_model_description(arm, token).encode()
-        files["sources/buildDescription.xml"] = fmi3_build_description(compiled, base.LINK_LIBRARIES).encode()
+        build_description = base_md.fmi3_build_description(compiled, base.LINK_LIBRARIES, MODEL_IDENTIFIER)
+        files["sources/buildDescription.xml"] = build_description.encode()
     else:
         files["modelDescription.xml"] = fmi2_model_description(arm, token, compiled).encode()
     return files

@@ -130,20 +130,6 @@ def fmi3_model_description(arm: Arm, token: str) -> str:
 """
 
 
-def fmi3_build_description(source_files: list[str], libraries: list[str]) -> str:
-    files = "\n".join(f'      <SourceFile name="{name}"/>' for name in source_files)
-    links = "".join(f'\n    <Library name="{name}" external="true"/>' for name in libraries)
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiBuildDescription fmiVersion="3.0">
-  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}">
-    <SourceFileSet language="C11">
-{files}
-    </SourceFileSet>{links}
-  </BuildConfiguration>
-</fmiBuildDescription>
-"""
-
-
 def fmi2_model_description(arm: Arm, token: str, source_files: list[str]) -> str:
     rows = _visible(arm, 2)
     elements = []
