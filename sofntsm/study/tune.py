@@ -7,8 +7,8 @@ like a sweep's, run on the chosen engine; a run that fails fails its trial.
 The trials live in Optuna's journal storage, OUT/optuna.journal (JournalStorage over a
 JournalFileBackend, one line per change, appended): a tuning killed at any moment goes on with
 --resume, keeping every trial it finished; a trial it had started is run again with the parameters
-it had drawn. Each trial's parameters are drawn by a sampler seeded with the study's sampling.seed
-and the trial's number, so a resumed tuning draws what an uninterrupted one would have as long as
+it had drawn (one stopped before it had drawn them all draws the rest then). Each trial's
+parameters are drawn by a sampler seeded with the study's sampling.seed and the trial's number, so a resumed tuning draws what an uninterrupted one would have as long as
 NSGA-II is in its first generation (random draws); after it, the draws follow the trials told so
 far, as they do on another worker count. Writes trials.parquet, pareto.md and gains.toml
 (study.tune_report)."""
@@ -101,15 +101,25 @@ def tune(study_path: Path, trials: int, workers: int = 1, out_dir: Path | None =
         storage.set_trial_user_attr(storage.get_trial_id_from_study_id_trial_number(study_id, number), "error", why)
         search.tell(number, state=optuna.trial.TrialState.FAIL)
 
-    def ask() -> tuple[int, tuple | None]:
-        search.sampler = optuna.samplers.NSGAIISampler(seed=study.sampling_seed * SEED_STRIDE + len(search.trials))
+    def seed_sampler(number: int) -> None:
+        search.sampler = optuna.samplers.NSGAIISampler(seed=study.sampling_seed * SEED_STRIDE + number)
+
+    def ask() -> tuple[int, tuple]:
+        seed_sampler(len(search.trials))  # the number the trial asked now gets
         trial = search.ask()
         return trial.number, _suggest(study, trial)
+
+    def redrawn(interrupted) -> tuple[int, tuple]:
+        """An interrupted trial's parameters: those it had drawn, the rest drawn now by the sampler it
+        was asked with (so one killed before its first draw draws what it would have)."""
+        seed_sampler(interrupted.number)
+        trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, interrupted.number)
+        return interrupted.number, _suggest(study, optuna.trial.Trial(search, trial_id))
 
     def batches():
         interrupted = [t for t in search.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.RUNNING]
         for k in range(0, len(interrupted), workers):
-            yield [(t.number, _drawn(study, t.params)) for t in interrupted[k:k + workers]]
+            yield [redrawn(t) for t in interrupted[k:k + workers]]
         while len(search.trials) < trials:
             yield [ask() for _ in range(min(workers, trials - len(search.trials)))]
 
@@ -144,22 +154,12 @@ def _suggest(study: Study, trial) -> tuple:
                  for axis in study.axes)
 
 
-def _drawn(study: Study, params: dict) -> tuple | None:
-    """An interrupted trial's parameters as it had drawn them; None if it was stopped before it had all."""
-    if any(axis.key not in params for axis in study.axes):
-        return None
-    return tuple((axis.key, params[axis.key]) for axis in study.axes)
-
-
-def _evaluate(study: Study, controller: str, base, batch: list[tuple[int, tuple | None]], out_dir: Path,
+def _evaluate(study: Study, controller: str, base, batch: list[tuple[int, tuple]], out_dir: Path,
               engine: str, workers: int, address: str | None):
     """(trial number, objectives, None) per trial of the batch, or (number, None, why it failed)."""
     n_joints = base.model.n_joints
     points, owners = [], []
     for number, values in batch:
-        if values is None:
-            yield number, None, "interrupted before it had drawn its parameters"
-            continue
         mine = [Point(len(points) + k, values, seed) for k, seed in enumerate(study.seeds)]
         points += mine
         owners.append((number, mine))

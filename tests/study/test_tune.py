@@ -140,6 +140,27 @@ def test_a_killed_tuning_resumes_keeping_its_trials_up_to_the_total(tmp_path):
     assert whole.trials.equals(pq.read_table(out / "trials.parquet"))
 
 
+def test_a_trial_stopped_before_its_first_draw_draws_on_resume_what_it_would_have(tmp_path):
+    # the kill's narrow window between Optuna's ask and the first suggest: the journal holds a RUNNING
+    # trial with no parameters (made here as the tuning would, with the sampler it seeds per trial)
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    from sofntsm.study.tune import SEED_STRIDE
+
+    study = two_objectives(tmp_path)
+    out = tmp_path / "out"
+    tune(study, 2, workers=1, out_dir=out)
+    search = optuna.load_study(study_name="study", storage=JournalStorage(JournalFileBackend(str(out / "optuna.journal"))))
+    search.sampler = optuna.samplers.NSGAIISampler(seed=4 * SEED_STRIDE + 2)
+    assert search.ask().number == 2 and search.trials[2].params == {}
+    resumed = tune(study, 4, workers=1, out_dir=out, resume=True)
+    whole = tune(study, 4, workers=1, out_dir=tmp_path / "whole")
+    assert [row["state"] for row in resumed.trials.to_pylist()] == ["complete"] * 4
+    assert resumed.trials.equals(whole.trials)
+
+
 def test_a_journal_of_another_search_is_refused(tmp_path):
     study = two_objectives(tmp_path)
     tune(study, 1, out_dir=tmp_path / "out")
