@@ -26,6 +26,7 @@ from sofntsm.study.job import Job, run_job
 
 ENGINES = ("local", "dask", "ray")
 EXTRAS = {"dask": ("distributed", "study-dask"), "ray": ("ray", "study-ray")}
+DASK_WORKER_WAIT_S = 120.0  # how long a study waits for a scheduler without workers to get its first (s)
 
 
 class EngineUnavailable(RuntimeError):
@@ -177,6 +178,12 @@ def _dask(jobs: list[Job], workers: int, address: str | None, function: Callable
             cluster.close()
         raise EngineUnavailable(f"dask: cannot reach the scheduler {address or 'of the local cluster'}: {error}") from None
     try:
+        if not client.scheduler_info()["workers"]:  # else the tasks would wait for one forever
+            try:
+                client.wait_for_workers(1, timeout=DASK_WORKER_WAIT_S)
+            except TimeoutError:
+                raise EngineUnavailable(f"dask: the scheduler {address} has no workers (none joined within "
+                                        f"{DASK_WORKER_WAIT_S:g} s)") from None
         threads = sum(worker["nthreads"] for worker in client.scheduler_info()["workers"].values())
         size = chunk or chunk_size(len(jobs), max(workers, threads))
         sent: dict[str, tuple[tuple[int, ...], bool]] = {}  # future key: (job indices, the jobs' last try)

@@ -59,3 +59,18 @@ def test_a_missing_extra_is_one_line_naming_it(monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed raises ImportError
     with pytest.raises(EngineUnavailable, match=r"pip install 'sofntsm-hil\[study-dask\]'"):
         run_jobs([Job("k", "x.toml", "sofntsm", ("iae",))], "dask", 1)
+
+
+def test_a_dask_scheduler_without_workers_is_one_line_not_a_study_that_waits_forever(monkeypatch):
+    if importlib.util.find_spec("distributed") is None:
+        pytest.fail("dask is not installed: pip install -e '.[study-dask]'")
+    import distributed
+
+    from sofntsm.study import engines
+    from sofntsm.study.job import Job
+
+    monkeypatch.setattr(engines, "DASK_WORKER_WAIT_S", 1.0)
+    with distributed.LocalCluster(n_workers=0, host="127.0.0.1", dashboard_address=None) as cluster:
+        with pytest.raises(engines.EngineUnavailable, match=r"^dask: the scheduler tcp://127\.0\.0\.1:\d+ has no "
+                                                             r"workers \(none joined within 1 s\)$"):
+            list(engines.run_jobs([Job("k", "x.toml", "sofntsm", ("iae",))], "dask", 1, cluster.scheduler_address))
