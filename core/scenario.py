@@ -27,6 +27,7 @@ from controller.model import RobotModel
 from controller.registry import CONTROLLERS
 from controller.two_link import TwoLinkArm
 from core.measurement import MeasurementStage, measurement_from_spec
+from core.plant_source import LOAD_VALUE_SUFFIX, PlantSource
 from core.references import Reference, ReferenceCsvError, reference_from_spec
 from core.scenario_schema import (OPTION_FLOAT_LIMIT, OPTION_INT_LIMIT, OPTION_SMALLEST, DisturbanceSinusoid,
                                   DisturbanceTable, HardwareTable, LoadChangeTable, PlantTable, RunTable, TwoLinkTable,
@@ -57,6 +58,7 @@ class Scenario:
     controller_options: dict[str, Any]  # options dataclass per controller name
     actuation: str
     torque_limit_nm: tuple[float, ...]  # per joint, () for none
+    plant: PlantSource = PlantSource()  # the plant FMU: the two-link arm's, or a URDF arm's ([plant] urdf)
 
     @property
     def n_joints(self) -> int:
@@ -101,7 +103,19 @@ def _include_chain(path: Path) -> list[tuple[Path, dict]]:
             chain.append((base, read_toml(base, ScenarioError)))
         except ScenarioError as error:  # the base cannot be read: the include names it
             raise ScenarioError(includer, "include", f"{include}: {error.problem}") from None
+    for file, tables in chain:
+        _anchor_urdfs(file, tables)
     return chain
+
+
+def _anchor_urdfs(file: Path, tables: dict) -> None:
+    """A URDF a file names relative to itself as an absolute path: a file including it (a study's
+    point, another scenario) may sit elsewhere. A name found nowhere stays as given (and is looked up
+    in controller/models, or refused, when the scenario is built)."""
+    for table in (tables.get("plant"), tables.get("model")):
+        name = table.get("urdf") if isinstance(table, dict) else None
+        if isinstance(name, str) and name and (file.parent / name).is_file():
+            table["urdf"] = str((file.parent / name).resolve())
 
 
 def scenario_tables(path: str | Path) -> dict:
@@ -144,7 +158,9 @@ def _build(path: Path, data: dict) -> Scenario:
 
     model = _model(table("model"), path)
     n_joints = model.n_joints
-    plant_parameters, plant_keys = _plant_parameters(table("plant"), data["plant"], n_joints)
+    plant_table = table("plant")
+    plant = _plant_source(plant_table, path, n_joints)
+    plant_parameters, plant_keys = _plant_parameters(plant_table, data["plant"], n_joints, plant)
     reference = reference_from_spec(data.get("reference", {}), model.n_joints, base_dir=path.parent)
     measurement_spec = data.get("measurement", {})
     measurement_from_spec(measurement_spec, n_joints)  # checked now, built fresh per run
@@ -170,7 +186,7 @@ def _build(path: Path, data: dict) -> Scenario:
                     duration_s=duration_s, period_s=period_s, controller=controller,
                     plant_parameters=plant_parameters, plant_keys=plant_keys, model=model, reference=reference,
                     measurement_spec=measurement_spec, controller_options=controller_options,
-                    actuation=actuation, torque_limit_nm=torque_limit)
+                    actuation=actuation, torque_limit_nm=torque_limit, plant=plant)
 
 
 def _folder_name(name: str) -> str:
@@ -183,13 +199,34 @@ def _folder_name(name: str) -> str:
     return name
 
 
-GENERIC_PLANT_KEYS = ("q0", "qdot0", "max_step_s", "load_change", "disturbance")
+GENERIC_PLANT_KEYS = ("urdf", "q0", "qdot0", "max_step_s", "load_change", "disturbance")
 
 
-def _plant_parameters(plant: SpecReader, table: dict, n_joints: int) -> tuple[dict[str, float | bool], dict[str, str]]:
+def _plant_source(plant: SpecReader, path: Path, n_joints: int) -> PlantSource:
+    """The two-link arm's FMU, or the one of the URDF [plant] urdf names (read now: a URDF that is no
+    serial arm of the model's joint count is refused before anything is built)."""
+    name = plant.part("urdf").convert(PlantTable).urdf
+    if not name:
+        return PlantSource()
+    key = f"{plant.key}.urdf"
+    urdf = _find_urdf(name, path, key)
+    from plant_fmu.urdf.urdf_reader import UrdfError, read_urdf
+
+    try:
+        joints = len(read_urdf(urdf).joints)
+    except UrdfError as error:
+        raise SpecError(key, str(error)) from None
+    if joints != n_joints:
+        raise SpecError(key, f"{urdf}: has {joints} joints, the scenario's model {n_joints}")
+    return PlantSource(urdf.resolve())
+
+
+def _plant_parameters(plant: SpecReader, table: dict, n_joints: int,
+                      source: PlantSource) -> tuple[dict[str, float | bool], dict[str, str]]:
     """The [plant] table as FMU parameters, with the scenario key of each. Keys other than the
     generic ones are FMU parameters by name; names (and the values) are the FMU's to check, when
-    the plant is configured (core.plant_setup)."""
+    the plant is configured (core.plant_setup). The load change's values are the FMU's by
+    PlantSource.load_parameter."""
     values: dict[str, float | bool] = {}
     keys: dict[str, str] = {}
 
@@ -212,9 +249,17 @@ def _plant_parameters(plant: SpecReader, table: dict, n_joints: int) -> tuple[di
 
     put("load_change", plant.has("load_change"), f"{plant.key}.load_change")
     if plant.has("load_change"):
-        load = plant.table("load_change").convert(LoadChangeTable)
-        put("t_load", load.t_s, f"{plant.key}.load_change.t_s")
-        put("m2_load", load.m2, f"{plant.key}.load_change.m2")
+        load_table = plant.table("load_change")
+        put("t_load", load_table.part("t_s").convert(LoadChangeTable).t_s, f"{load_table.key}.t_s")
+        for name in table["load_change"]:
+            if name == "t_s":
+                continue
+            fmu_name = source.load_parameter(name)
+            if fmu_name is None:
+                raise SpecError(f"{load_table.key}.{name}", f"unknown key: the plant FMU has neither "
+                                                            f"{name}{LOAD_VALUE_SUFFIX} (the value of {name} from t_s "
+                                                            f"on) nor a parameter {name}")
+            put(fmu_name, load_table.number(name), f"{load_table.key}.{name}")
 
     if plant.has("disturbance"):
         seen = set()
@@ -253,7 +298,7 @@ def _model(model: SpecReader, path: Path) -> RobotModel:
     return _urdf_model(model.string("urdf"), path, f"{model.key}.urdf")
 
 
-def _urdf_model(name: str, path: Path, key: str) -> RobotModel:
+def _find_urdf(name: str, path: Path, key: str) -> Path:
     """The URDF relative to the scenario file, or (a bare name) one of controller/models."""
     candidates = [path.parent / name]
     if Path(name).name == name:
@@ -261,6 +306,11 @@ def _urdf_model(name: str, path: Path, key: str) -> RobotModel:
     urdf = next((c for c in candidates if c.is_file()), None)
     if urdf is None:
         raise SpecError(key, "no such file: " + " nor ".join(str(c) for c in candidates))
+    return urdf
+
+
+def _urdf_model(name: str, path: Path, key: str) -> RobotModel:
+    urdf = _find_urdf(name, path, key)
     from controller.urdf_model import UrdfModel  # Pinocchio only when a scenario asks for it
 
     try:

@@ -77,6 +77,8 @@ class PlantTable:
     """[plant]'s generic keys (its tables load_change and disturbance below); any other key is an FMU
     parameter by name, checked against the FMU's declared type and min/max when the plant is configured."""
 
+    urdf: text("the plant FMU of this URDF's arm (built on demand and cached; relative to the scenario, or one "
+               "of controller/models); none: the two-link arm of eq. (22)") = ""
     max_step_s: bounded(float, 1e-9, 1.0, "s", "largest integration step inside the FMU") = 1e-4
     q0: tuple[bounded(float, -ANGLE_LIMIT_RAD, ANGLE_LIMIT_RAD, "rad", "per joint, the initial angle"), ...] | None = None
     qdot0: tuple[bounded(float, -SPEED_LIMIT_RAD_S, SPEED_LIMIT_RAD_S, "rad/s",
@@ -106,10 +108,11 @@ class DisturbanceSinusoid:
 
 @dataclass(frozen=True)
 class LoadChangeTable:
-    """[plant.load_change]: link 2's mass changes at t_s."""
+    """[plant.load_change]: the load changes at t_s; every other key KEY is a value of the load, the
+    FMU parameter KEY_load (the value KEY takes from t_s on) where the FMU has one, else KEY, checked
+    as the FMU declares it (core.plant_source.PlantSource.load_parameter)."""
 
     t_s: bounded(float, 0.0, 1e6, "s", "when the load changes")
-    m2: MASS_KG
 
 
 @dataclass(frozen=True)

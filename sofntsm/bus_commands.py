@@ -48,7 +48,6 @@ def drive_command(args: argparse.Namespace, stop: threading.Event | None = None)
     from bridge.bus import open_bus
     from bridge.protocols import for_config
     from bridge.timing import freeze_collector, release_collector
-    from plant_fmu.plant import PlantFmu
     from sofntsm.run import configure_plant
 
     spec = shared_bus_spec(args.bus)
@@ -58,7 +57,7 @@ def drive_command(args: argparse.Namespace, stop: threading.Event | None = None)
     stop = stop or threading.Event()
     received: list[int] = []
     try:
-        with _signals_set(stop, received), PlantFmu() as plant:
+        with _signals_set(stop, received), scenario.plant.open() as plant:
             configure_plant(plant, scenario)
             drives = for_config(config).virtual_drives(bus, plant, config, scenario.measurement(), args.mode)
             drives.boot()

@@ -21,7 +21,9 @@ from core.scenario import option_hint
 SCENARIO_TABLES = (("[scenario]", schema.RunTable), ("[model] (type = \"two_link\")", schema.TwoLinkTable),
                    ("[plant] (generic keys; the others are FMU parameters by name: finite, of the type and "
                     "within the min/max the FMU declares)", schema.PlantTable),
-                   ("[plant.load_change]", schema.LoadChangeTable),
+                   ("[plant.load_change] (every other key KEY a value of the load: the FMU parameter KEY_load where "
+                    "the FMU has one, else KEY; e.g. `m2` on the two-link arm, `payload_mass`, `payload_com_x` on a "
+                    "URDF arm)", schema.LoadChangeTable),
                    ("[[plant.disturbance]]", schema.DisturbanceTable),
                    ("[[plant.disturbance]] `sinusoids` entries", schema.DisturbanceSinusoid),
                    ("[[reference.joints]] `terms` entry, type = \"constant\"", schema.ConstantTerm),

@@ -68,7 +68,7 @@ def run_direct(scenario: Scenario, controller_name: str, plant: PlantFmu | None 
                on_step: Callable[[int], None] | None = None) -> CompletedRun:
     """The scenario with the plant FMU in-process (the `direct` transport)."""
     own_plant = plant is None
-    plant = plant or PlantFmu()
+    plant = plant or scenario.plant.open()
     try:
         configure_plant(plant, scenario)
         torque_limit = np.array(scenario.torque_limit_nm) if scenario.torque_limit_nm else None
@@ -91,9 +91,10 @@ def run_on_bus(scenario: Scenario, controller_name: str, drive_config=None, mode
     """The scenario with the CiA 402 master and the virtual drives around the plant FMU in this
     process, over `spec` (a bridge BusSpec both can share from one process), by default a python-can
     `virtual` channel of their own (the `virtual` transport)."""
-    from bridge.inprocess import InProcessBus
+    from bridge.inprocess import InProcessBus, resolve_drive_config
 
-    with InProcessBus(scenario, drive_config, mode, can_log, spec=spec) as setup:
+    config = resolve_drive_config(drive_config, scenario.n_joints)  # its joint count before the plant is built
+    with scenario.plant.open() as plant, InProcessBus(scenario, config, mode, can_log, plant=plant, spec=spec) as setup:
         run = run_with_hardware(scenario, controller_name, setup.master, on_step)
         add_bus_results(run, setup.master, mode, setup.drives)
     return run

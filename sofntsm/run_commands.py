@@ -49,7 +49,6 @@ def run_command(args: argparse.Namespace) -> int:
 
 def compare_command(args: argparse.Namespace) -> int:
     from core.metrics import format_table
-    from plant_fmu.plant import PlantFmu
     from sofntsm.cli_common import fail
     from sofntsm.outputs import staged_folder
     from sofntsm.paper_table import write_side_by_side
@@ -66,7 +65,7 @@ def compare_command(args: argparse.Namespace) -> int:
     traced = tracing(args)
     with trace_writer(traced, args.rerun, args.mode) as background:
         # the direct loop reuses one plant instance for all controllers; bus runs bring their own
-        with PlantFmu() if args.bus == DIRECT else contextlib.nullcontext() as plant:
+        with scenario.plant.open() if args.bus == DIRECT else contextlib.nullcontext() as plant:
             for name in controllers:
                 bar, on_step = progress(scenario.n_steps, f"{scenario.name}/{name}")
                 with bar:

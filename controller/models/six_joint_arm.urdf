@@ -4,7 +4,8 @@
   n = 6 controller benchmark and tests. Invented, plausible numbers: solid-cylinder
   links (inertia about each link's centre of mass), harmonic-drive rotors with gear
   ratio 100 (Drake's transmission tags, read by controller.urdf_model.UrdfModel as
-  armature). World z is up; gravity is the standard (0, 0, -9.81).
+  armature). World z is up; gravity is the standard (0, 0, -9.81). The visual cylinders are
+  the links' shapes for viewers (Rerun draws them); the dynamics read only the inertials.
 -->
 <robot name="six_joint_arm" xmlns:drake="http://drake.mit.edu">
   <link name="base_link"/>
@@ -19,6 +20,10 @@
       <origin xyz="0 0 0.08"/> <mass value="4.0"/>
       <inertia ixx="0.0121333" ixy="0" ixz="0" iyy="0.0121333" iyz="0" izz="0.0072"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 0.08"/>
+      <geometry><cylinder radius="0.06" length="0.16"/></geometry>
+    </visual>
   </link>
 
   <joint name="shoulder_pitch" type="revolute">
@@ -31,6 +36,10 @@
       <origin xyz="0.225 0 0"/> <mass value="8.0"/>
       <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.14" iyz="0" izz="0.14"/>
     </inertial>
+    <visual>
+      <origin xyz="0.225 0 0" rpy="0 1.5707963 0"/>
+      <geometry><cylinder radius="0.05" length="0.45"/></geometry>
+    </visual>
   </link>
 
   <joint name="elbow" type="revolute">
@@ -43,6 +52,10 @@
       <origin xyz="0.20 0 0"/> <mass value="3.0"/>
       <inertia ixx="0.0024" ixy="0" ixz="0" iyy="0.0412" iyz="0" izz="0.0412"/>
     </inertial>
+    <visual>
+      <origin xyz="0.2 0 0" rpy="0 1.5707963 0"/>
+      <geometry><cylinder radius="0.04" length="0.4"/></geometry>
+    </visual>
   </link>
 
   <joint name="wrist_pitch" type="revolute">
@@ -55,6 +68,10 @@
       <origin xyz="0 0 0.055"/> <mass value="1.5"/>
       <inertia ixx="0.0021125" ixy="0" ixz="0" iyy="0.0021125" iyz="0" izz="0.0012"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 0.055"/>
+      <geometry><cylinder radius="0.04" length="0.11"/></geometry>
+    </visual>
   </link>
 
   <joint name="wrist_yaw" type="revolute">
@@ -67,6 +84,10 @@
       <origin xyz="0.05 0 0"/> <mass value="1.5"/>
       <inertia ixx="0.0012" ixy="0" ixz="0" iyy="0.00185" iyz="0" izz="0.00185"/>
     </inertial>
+    <visual>
+      <origin xyz="0.05 0 0" rpy="0 1.5707963 0"/>
+      <geometry><cylinder radius="0.04" length="0.1"/></geometry>
+    </visual>
   </link>
 
   <joint name="wrist_roll" type="revolute">
@@ -79,6 +100,10 @@
       <origin xyz="0.04 0 0"/> <mass value="0.5"/>
       <inertia ixx="0.0004" ixy="0" ixz="0" iyy="0.000466667" iyz="0" izz="0.000466667"/>
     </inertial>
+    <visual>
+      <origin xyz="0.04 0 0" rpy="0 1.5707963 0"/>
+      <geometry><cylinder radius="0.04" length="0.08"/></geometry>
+    </visual>
   </link>
 
   <!-- rotor inertia (kg m^2) * 100^2 = reflected inertia: 0.6, 0.6, 0.3, 0.1, 0.1, 0.1 kg m^2 -->

@@ -24,13 +24,14 @@ class Job:
     trace_file: str | None = None  # an .rrd path: record the run's trace there
 
 
-def _plant():
-    """The worker's plant; configuring it for a scenario puts every parameter the scenario does not
-    set back at its start value (core.plant_setup), so a run sees nothing of the runs before it."""
-    from plant_fmu.plant import PlantFmu
-
+def _plant(source):
+    """The worker's plant of the scenario's kind (core.plant_source); configuring it for a scenario puts
+    every parameter the scenario does not set back at its start value (core.plant_setup), so a run sees
+    nothing of the runs before it."""
+    if getattr(_local, "source", None) != source:
+        _drop_plant()
     if getattr(_local, "plant", None) is None:
-        _local.plant = PlantFmu()
+        _local.plant, _local.source = source.open(), source
     return _local.plant
 
 
@@ -57,7 +58,7 @@ def run_job(job: Job) -> dict:
     result = {"metrics": {}, "safe_stop": None, "error": None}
     try:
         scenario = load_scenario(job.scenario_file)
-        run = run_direct(scenario, job.controller, plant=_plant())
+        run = run_direct(scenario, job.controller, plant=_plant(scenario.plant))
         result["safe_stop"] = run.result.safe_stop
         values = run.metrics.to_dict() if run.metrics else {}
         for name in job.metrics:

@@ -142,11 +142,9 @@ def resolve_points(study: Study, points: list[Point], base: Scenario, folder: Pa
     """Every point's scenario file written into folder and loaded before anything runs, checked as
     `sofntsm run` checks a scenario file: read, then set on a plant FMU (which checks the [plant]
     names and values)."""
-    from plant_fmu.plant import PlantFmu
-
     base_tables = scenario_tables(base.path)
     resolved = []
-    with PlantFmu() as plant:
+    with base.plant.open() as plant:
         for point in points:
             tables, override = point_tables(study, point, base_tables, base.model.n_joints)
             point_digest = digest(tables)
