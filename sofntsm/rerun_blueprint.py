@@ -22,11 +22,13 @@ WALL_TIMELINE = "wall_time"  # wall-clock time since the run started, s
 
 @dataclass(frozen=True)
 class ArmExtent:
-    """How the arm was drawn: planar (LineStrips2D, in a 2-D view) or spatial (LineStrips3D), and
-    the half-width of a 2-D view that holds it, m."""
+    """How the arm was drawn: planar (LineStrips2D, in a 2-D view) or spatial (LineStrips3D), the
+    half-width of a 2-D view that holds it, m, and the entities of the URDFs drawn beside a
+    comparison's arms (a run's are under /arm)."""
 
     planar: bool
     reach_m: float
+    urdf_paths: tuple[str, ...] = ()
 
 
 def _series_view(rrb: Any, title: str, paths: list[str]) -> "rrb.TimeSeriesView":
@@ -48,9 +50,11 @@ def _figure_views(rrb: Any, prefix: str, signals: Mapping[str, np.ndarray], figu
 
 def _arm_view(rrb: Any, paths: list[str], arm: ArmExtent) -> Any:
     name = "Arm (desired pose as ghost)"
-    if not arm.planar:
-        return rrb.Spatial3DView(name=name, origin="/", contents=paths)
     reach = arm.reach_m
+    if not arm.planar:  # the eye out front and above, far enough off for the whole reach (z up, as URDF's)
+        eye = rrb.EyeControls3D(position=(0.6 * reach, -2.0 * reach, 1.2 * reach), look_target=(0.3 * reach, 0.0, 0.2 * reach),
+                                eye_up=(0.0, 0.0, 1.0))
+        return rrb.Spatial3DView(name=name, origin="/", contents=paths, eye_controls=eye)
     bounds = rrb.VisualBounds2D(x_range=[-reach, reach], y_range=[-reach, reach])
     return rrb.Spatial2DView(name=name, origin="/", contents=paths, visual_bounds=bounds)
 
@@ -112,6 +116,6 @@ def comparison_blueprint(signals_by_controller: Mapping[str, Mapping[str, np.nda
         tabs.append(rrb.Tabs(*(_grid(rrb, group, views) for group, views in groups.items()), name=name))
     side = [rrb.TextLogView(name="Events", origin="/", contents=[f"/{name}/events" for name in names])]
     if arm is not None:
-        arms = [f"/{first}/arm/desired"] + [f"/{name}/arm/actual" for name in names]
+        arms = [f"/{first}/arm/desired"] + [f"/{name}/arm/actual" for name in names] + list(arm.urdf_paths)
         side.insert(0, _arm_view(rrb, arms, arm))
     return _layout(rrb, tabs, side)

@@ -6,7 +6,8 @@ shape (n_steps, n) becomes one entity per joint, /q/1 ... /q/n; the adaptive par
 a_hat are numbered from 0 as in the paper (/v_hat/0 = v̂0); a scalar signal "m2_actual" is
 /m2_actual. Series names and colours are static SeriesLines columns. The arm is drawn per sample
 from the nominal model's forward kinematics (RobotModel.joint_positions), the desired pose as a
-fainter ghost: a planar chain as LineStrips2D, a spatial one as LineStrips3D. Events are TextLog
+fainter ghost: a planar chain as LineStrips2D, a spatial one as LineStrips3D, with the nominal
+model's URDF (if it has one) moving with the actual pose (sofntsm.rerun_urdf). Events are TextLog
 entries, and wall-clock series of real-time runs go on a "wall_time" timeline.
 
 rerun-sdk (pinned 0.41.x; its API changes between minor versions) is the optional extra "rerun":
@@ -15,6 +16,7 @@ it is imported only when something is logged, since importing it takes about hal
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -29,6 +31,7 @@ from sofntsm.figures import (ARM_POSE_SIGNALS, COMPARISON_FIGURES, NOT_PLOTTED, 
                              series_name, trace_signals)
 from sofntsm.rerun_blueprint import TIMELINE, WALL_TIMELINE, ArmExtent, comparison_blueprint, run_blueprint
 from sofntsm.rerun_sink import APPLICATION_ID, SPAWN, Sink  # noqa: F401  (SPAWN: a `to` of log_run)
+from sofntsm.rerun_urdf import UrdfArm, send_urdf, urdf_arm, urdf_root
 
 if TYPE_CHECKING:
     from core.trace import Trace
@@ -143,13 +146,21 @@ def _send_wall_series(rec, rr, prefix: str, wall_series: Mapping[str, WallSeries
 
 def _log_one(rec, rr, prefix: str, signals: Mapping[str, np.ndarray], events: Sequence[Event],
              poses: Mapping[str, np.ndarray], planar: bool, wall_series, colors, name_prefix: str = "",
-             arm_color=ARM_COLOR) -> None:
+             arm_color=ARM_COLOR, urdf: UrdfArm | None = None) -> None:
     t = rr.TimeColumn(TIMELINE, duration=_ns(signals["t"]))
     _send_signals(rec, rr, prefix, t, signals, colors, name_prefix)
     _send_arm(rec, rr, prefix, t, poses, planar, arm_color)
+    if _draws_urdf(urdf, poses, planar):
+        actual = next(name for name in ARM_POSE_SIGNALS if name in signals)
+        send_urdf(rec, rr, t, signals[actual], urdf, prefix.strip("/"))
     _send_events(rec, rr, prefix, event_rows(events))
     if wall_series:
         _send_wall_series(rec, rr, prefix, wall_series)
+
+
+def _draws_urdf(urdf: UrdfArm | None, poses: Mapping[str, np.ndarray], planar: bool) -> bool:
+    """The URDF is drawn beside a spatial arm (a planar one keeps its 2-D view), posed as the actual arm."""
+    return urdf is not None and "actual" in poses and not planar
 
 
 def _check(signals: Mapping[str, np.ndarray], what: str) -> None:
@@ -164,12 +175,13 @@ def _check(signals: Mapping[str, np.ndarray], what: str) -> None:
 # ---- recordings -----------------------------------------------------------------------------
 
 def log_run(trace: "Trace | Mapping[str, np.ndarray]", events: Sequence[Event] = (), *, to: str | os.PathLike,
-            scenario: str = "", controller: str = "", arm: Arm = None,
+            scenario: str = "", controller: str = "", arm: Arm = None, urdf: UrdfArm | None = None,
             wall_series: Mapping[str, WallSeries] | None = None,
             deferred: bool = False) -> Path | None | Callable[[], Path | None]:
     """Record one finished run with the default blueprint. to: an .rrd path, SPAWN ("spawn": a local
     viewer) or a viewer's URL (e.g. "rerun+http://127.0.0.1:9876/proxy"). arm: the nominal model's
-    joint_positions to draw the arm with (or the ArmPoses it gave), None to leave the arm out.
+    joint_positions to draw the arm with (or the ArmPoses it gave), None to leave the arm out; urdf:
+    the model's URDF, drawn in 3-D with the actual pose.
     wall_series: {name: (wall time s, values)} of a real-time run (period jitter, frame latency, bus
     load), put on the "wall_time" timeline. Returns the .rrd path written, or None when streaming to
     a viewer; deferred: returns at once what finishes the recording and returns that, while rerun
@@ -183,7 +195,7 @@ def log_run(trace: "Trace | Mapping[str, np.ndarray]", events: Sequence[Event] =
 
     def log(rec) -> None:
         _log_one(rec, rr, "", signals, events, poses, extent is not None and extent.planar, wall_series,
-                 series_colors(signals))
+                 series_colors(signals), urdf=urdf)
 
     def blueprint():
         return run_blueprint(signals, arm=extent, wall_series=tuple(wall_series or ()))
@@ -195,7 +207,8 @@ def log_run(trace: "Trace | Mapping[str, np.ndarray]", events: Sequence[Event] =
 
 def log_comparison(runs: Mapping[str, tuple["Trace | Mapping[str, np.ndarray]", Sequence[Event]]],
                    to: str | os.PathLike, *, scenario: str = "",
-                   arm: JointPositions | Mapping[str, ArmPoses] | None = None) -> Path | None:
+                   arm: JointPositions | Mapping[str, ArmPoses] | None = None,
+                   urdf: UrdfArm | None = None) -> Path | None:
     """Record several controllers' runs of one scenario in one recording, each under /CONTROLLER/...,
     with a blueprint that overlays them like Figs 12-14 (plus each controller's own Figs 3-8 tab and
     all arms in one view). arm: the nominal model's joint_positions, or {controller: ArmPoses};
@@ -214,6 +227,8 @@ def log_comparison(runs: Mapping[str, tuple["Trace | Mapping[str, np.ndarray]", 
     extents = [arm_extent(poses) for poses in poses_by_controller.values()]
     extent = None if not extents or None in extents else ArmExtent(
         all(e.planar for e in extents), max(e.reach_m for e in extents))
+    if extent is not None and not extent.planar and urdf is not None:
+        extent = dataclasses.replace(extent, urdf_paths=tuple(f"{urdf_root(urdf, name)}/**" for name in runs))
 
     def log(rec) -> None:
         for k, (name, (_, events)) in enumerate(runs.items()):
@@ -224,7 +239,7 @@ def log_comparison(runs: Mapping[str, tuple["Trace | Mapping[str, np.ndarray]", 
                                                for label in component_labels(signal, signals[signal])}
             _log_one(rec, rr, f"/{name}", signals, events, poses_by_controller.get(name, {}),
                      extent is not None and extent.planar, None, colors, name_prefix=f"{name} ",
-                     arm_color=(*color, 255))
+                     arm_color=(*color, 255), urdf=urdf)
 
     def blueprint():
         return comparison_blueprint(signals_by_controller, arm=extent)
@@ -238,14 +253,15 @@ def run_recording(run: "CompletedRun", to: str | os.PathLike) -> dict[str, Any]:
     """log_run's arguments for a CompletedRun recorded to `to`, the arm from the scenario's nominal
     model (see with_arm_poses for a process that cannot take the model)."""
     return dict(trace=run.result.trace.signals, events=list(run.result.events), to=to, scenario=run.scenario.name,
-                controller=run.controller, arm=_joint_positions(run), wall_series=run.wall_series)
+                controller=run.controller, arm=_joint_positions(run), urdf=urdf_arm(run.scenario.model),
+                wall_series=run.wall_series)
 
 
 def comparison_recording(runs: Mapping[str, "CompletedRun"], to: str | os.PathLike) -> dict[str, Any]:
     """log_comparison's arguments for the controllers' CompletedRuns of one scenario."""
     first = next(iter(runs.values()))
     return dict(runs={name: (run.result.trace.signals, list(run.result.events)) for name, run in runs.items()},
-                to=to, scenario=first.scenario.name, arm=_joint_positions(first))
+                to=to, scenario=first.scenario.name, arm=_joint_positions(first), urdf=urdf_arm(first.scenario.model))
 
 
 def _joint_positions(run: "CompletedRun") -> JointPositions | None:

@@ -152,3 +152,23 @@ def test_six_cia402_drives_on_one_classic_bus_are_refused_by_the_bus_load_in_one
     assert code == EXIT_BAD_INPUT and len(lines) == 1, lines
     assert f"{drives}: bus.max_load_percent: " in lines[0] and "over the 100 % allowed" in lines[0], lines[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_the_trace_draws_the_urdf_arm_moving_with_the_run(loaded_run, tmp_path):
+    """trace.rrd of the run: the nominal URDF's links, and every joint's transform at every period
+    from the plant's angles (the elbow's, about y, checked against q_true)."""
+    pytest.importorskip("rerun")
+    from sofntsm.rerun_log import write_run_rrd
+    from tests.rerun.rrd import entity_paths, entity_rows
+
+    path = write_run_rrd(loaded_run, tmp_path)
+    trace = loaded_run.result.trace
+    entities = entity_paths(path)
+    for link in ("shoulder", "upper_arm", "forearm", "wrist_1", "wrist_2", "flange"):
+        assert f"/arm/six_joint_arm/visual_geometries/{link}/visual_0" in entities
+    for joint in loaded_run.scenario.model.joint_names:
+        assert len(entity_rows(path, f"/arm/six_joint_arm/joints/{joint}")["sim_time"]) == trace.length
+    elbow = np.array([row[0] for row in entity_rows(path, "/arm/six_joint_arm/joints/elbow")["Transform3D:quaternion"]])
+    angle = trace["q_true"][:, 2]
+    np.testing.assert_allclose(elbow, np.column_stack([0 * angle, np.sin(angle / 2), 0 * angle, np.cos(angle / 2)]),
+                               atol=1e-6)
