@@ -61,9 +61,12 @@ def non_loopback_interfaces(names=None) -> list[str]:
     return sorted(name for name in names if name != "lo")
 
 
-def open_bus(spec: BusSpec, bitrate: int | None = None, receive_own_messages: bool = False) -> can.BusABC:
-    """Open the bus. udp_multicast is refused outside a private network namespace: its datagrams
-    would leave the host through the first non-loopback interface."""
+def open_bus(spec: BusSpec, bitrate: int | None = None, receive_own_messages: bool = False, fd: bool = False,
+             data_bitrate: int | None = None) -> can.BusABC:
+    """Open the bus; fd: for CAN FD frames (python-can fd=True; `virtual` as a CAN FD bus; the hardware
+    interfaces also get data_bitrate, socketcan's comes from `ip link ... dbitrate`). udp_multicast is
+    refused outside a private network namespace: its datagrams would leave the host through the first
+    non-loopback interface."""
     import can
 
     kwargs: dict = {"interface": spec.interface, "channel": spec.channel}
@@ -78,6 +81,13 @@ def open_bus(spec: BusSpec, bitrate: int | None = None, receive_own_messages: bo
         kwargs["bitrate"] = bitrate
     if receive_own_messages:
         kwargs["receive_own_messages"] = True
+    if fd:
+        if spec.interface == "virtual":
+            kwargs["protocol"] = can.CanProtocol.CAN_FD
+        else:
+            kwargs["fd"] = True
+            if data_bitrate is not None and spec.interface not in _NO_BITRATE:
+                kwargs["data_bitrate"] = data_bitrate
     try:
         return can.Bus(**kwargs)
     except (can.CanError, OSError, ValueError) as error:

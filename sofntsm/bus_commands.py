@@ -17,9 +17,13 @@ from sofntsm.cli_common import (EXIT_INTERRUPTED, EXIT_OK, EXIT_SAFE_STOP, check
 
 
 def _drive_config(args: argparse.Namespace, n_joints: int):
+    from bridge.drive_config import DriveConfigError
     from bridge.inprocess import resolve_drive_config
 
-    return resolve_drive_config(args.drives, n_joints)
+    config = resolve_drive_config(args.drives, n_joints)
+    if config.buses:  # a process per bus and side is not built: the in-process run composes the buses
+        raise DriveConfigError(config.path, "buses", "several buses run in one process only (sofntsm run --bus virtual)")
+    return config
 
 
 @contextlib.contextmanager

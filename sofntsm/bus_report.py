@@ -4,7 +4,11 @@ from __future__ import annotations
 
 
 def format_report(report: dict) -> str:
-    """The report as a few human-readable lines."""
+    """The report as a few human-readable lines (per bus, for an arm on several buses)."""
+    if "buses" in report:  # bridge.multibus: each bus's report by name, the drives' reports by bus
+        drives = report.get("drives") or {}
+        return "\n".join(format_report({**bus, **({"drives": drives[name]} if name in drives else {})})
+                         for name, bus in report["buses"].items())
     lines = [f"bus {report['bus']}, {report['mode']}, actuation {report['actuation']}, {report['periods']} periods"]
     c, m = report["configured_load"], report["measured_load"]
     lines.append(f"  bus load: configured {c['frames_per_s']:.0f} frames/s = {c['percent_worst_case']:.1f} % of "

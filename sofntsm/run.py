@@ -91,9 +91,9 @@ def run_on_bus(scenario: Scenario, controller_name: str, drive_config=None, mode
     """The scenario with the CiA 402 master and the virtual drives around the plant FMU in this
     process, over `spec` (a bridge BusSpec both can share from one process), by default a python-can
     `virtual` channel of their own (the `virtual` transport)."""
-    from bridge.inprocess import InProcessBus
+    from bridge.multibus_inprocess import in_process_setup
 
-    with InProcessBus(scenario, drive_config, mode, can_log, spec=spec) as setup:
+    with in_process_setup(scenario, drive_config, mode, can_log, spec=spec) as setup:
         run = run_with_hardware(scenario, controller_name, setup.master, on_step)
         add_bus_results(run, setup.master, mode, setup.drives)
     return run

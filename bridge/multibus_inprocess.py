@@ -1,0 +1,147 @@
+"""An arm on several buses in one process: per bus of the drive file's [[buses]], its virtual drives
+(of its joints, around a view of the one plant FMU: bridge.shared_plant) and its master, composed
+into one HardwareInterface (bridge.multibus). The multi-bus counterpart of bridge.inprocess.
+
+Lockstep runs each bus on a synchronous bus of its own (bridge.lockstep); real time, or
+channels="file" (the drive file's channels, e.g. socketcan:vcan0 and socketcan:vcan1), opens each
+bus with python-can and serves its drives in a thread reading it."""
+
+from __future__ import annotations
+
+import dataclasses
+import uuid
+from pathlib import Path
+
+from bridge import protocols
+from bridge.bus import BusSpec, open_bus
+from bridge.drive_config import DriveConfig, DriveConfigError
+from bridge.inprocess import DriveThread, InProcessBus, resolve_drive_config
+from bridge.lockstep import LockstepBus
+from bridge.multibus import MultiBusMaster
+from bridge.shared_plant import DEFAULT_WAIT_S, SharedPlant
+from bridge.timing import Mode
+from core.hardware import plant_diagnostics, plant_events
+from core.plant_setup import configure_plant
+from core.scenario import Scenario
+from plant_fmu.plant import PlantFmu
+
+
+class MultiBusInProcess:
+    """.master is the composed HardwareInterface, .buses the buses' layouts, .bus_drives each bus's
+    virtual drives (tests: their counters), .shared the plant behind them.
+
+    channels: "private" (a channel of their own per bus, named after the setup) or "file" (each bus
+    on its [[buses]] channel, which then every bus must have). synchronous: as InProcessBus's."""
+
+    def __init__(self, scenario: Scenario, drive_config: DriveConfig | str | Path | None = None,
+                 mode: Mode = "lockstep", plant: PlantFmu | None = None, channels: str = "private",
+                 synchronous: bool | None = None, wait_s: float = DEFAULT_WAIT_S):
+        self.config = resolve_drive_config(drive_config, scenario.n_joints)
+        self.protocol = protocols.for_config(self.config)
+        if channels not in ("private", "file"):
+            raise ValueError(f"channels must be 'private' or 'file', got {channels!r}")
+        if synchronous is None:
+            synchronous = mode == "lockstep" and channels == "private"
+        if synchronous and (mode != "lockstep" or channels != "private"):
+            raise ValueError("the synchronous bus is for lockstep in one process on private channels")
+        self.synchronous = synchronous
+        per_bus = self.config.bus_configs()
+        self.buses = [layout for layout, _ in per_bus]
+        if channels == "file":
+            unnamed = [layout.name for layout in self.buses if not layout.channel]
+            if unnamed:
+                raise DriveConfigError(self.config.path, "buses", f"{', '.join(unnamed)}: no channel to open")
+        tag = uuid.uuid4().hex
+        self.specs = [BusSpec.parse(layout.channel) if channels == "file" else BusSpec("virtual", f"sofntsm-{tag}-{b}")
+                      for b, layout in enumerate(self.buses)]
+        self._owns_plant = plant is None
+        self.plant = plant or PlantFmu()
+        self.bus_drives, self.masters, self._threads, self._buses = [], [], [], []
+        self.master: MultiBusMaster | None = None
+        try:
+            configure_plant(self.plant, scenario)
+            self.shared = SharedPlant(self.plant, scenario.measurement(), [layout.joints for layout in self.buses],
+                                      [layout.name for layout in self.buses], wait_s)
+            for b, ((layout, config), spec) in enumerate(zip(per_bus, self.specs)):
+                # real time on `virtual`: the master sees its own periodic SYNCs (bridge.inprocess)
+                master_bus = self._open(spec, config, receive_own_messages=mode == "realtime" and spec.interface == "virtual")
+                drive_bus = self._open(spec, config)
+                drives = self.protocol.virtual_drives(drive_bus, self.shared.view(b), config,
+                                                      self.shared.measurement_view(b), mode)
+                self.bus_drives.append(drives)
+                self.masters.append(self.protocol.master(
+                    master_bus, config, scenario.period_s, actuation=scenario.actuation, mode=mode,
+                    torque_limit_nm=_part(scenario.torque_limit_nm, layout.joints), bus_name=layout.name))
+                thread = DriveThread(drives, drive_bus)
+                self._threads.append(thread)
+                thread.start()
+            diagnostics = (lambda: plant_diagnostics(self.shared.state) if self.shared.state is not None else {}) \
+                if mode == "lockstep" else None
+            self.master = MultiBusMaster(self.masters, [layout.joints for layout in self.buses],
+                                         [layout.name for layout in self.buses], diagnostics=diagnostics,
+                                         events=lambda: plant_events(self.shared.take_messages()),
+                                         on_safe_stop=self.shared.fail)
+        except BaseException:
+            self.close()
+            raise
+
+    def _open(self, spec: BusSpec, config: DriveConfig, **kwargs):
+        bus = (LockstepBus(spec.channel) if self.synchronous
+               else open_bus(spec, config.bitrate, fd=config.fd, **kwargs))
+        self._buses.append(bus)
+        return bus
+
+    @property
+    def drives(self) -> "BusDriveReports":
+        return BusDriveReports(self)
+
+    def close(self) -> None:
+        try:
+            if self.master is not None:
+                self.master.close()
+            else:
+                for master in self.masters:
+                    master.close()
+        finally:
+            for thread in self._threads:
+                thread.stop()
+            for drives in self.bus_drives:
+                drives.close()
+            for bus in self._buses:
+                bus.shutdown()
+            if self._owns_plant:
+                self.plant.close()
+
+    def __enter__(self) -> "MultiBusInProcess":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class BusDriveReports:
+    """The virtual drives' reports by bus name (what sofntsm.run.add_bus_results files as "drives")."""
+
+    def __init__(self, setup: MultiBusInProcess):
+        self.report = {layout.name: _plain(drives.report) for layout, drives in zip(setup.buses, setup.bus_drives)}
+
+
+def _plain(report):
+    return dataclasses.asdict(report) if dataclasses.is_dataclass(report) else report
+
+
+def _part(values, joints) -> tuple:
+    return tuple(values[j] for j in joints) if values else ()
+
+
+def in_process_setup(scenario: Scenario, drive_config: DriveConfig | str | Path | None = None,
+                     mode: Mode = "lockstep", can_log: str | Path | None = None, spec: BusSpec | None = None):
+    """The in-process setup the drive file asks for: InProcessBus for one bus, MultiBusInProcess for
+    [[buses]] (on channels of its own: a named bus spec or a CAN log is for one bus)."""
+    config = resolve_drive_config(drive_config, scenario.n_joints)
+    if not config.buses:
+        return InProcessBus(scenario, config, mode, can_log, spec=spec)
+    if can_log or spec is not None:
+        raise DriveConfigError(config.path, "buses", "an arm on several buses runs on channels of its own in one "
+                               "process: no --bus channel, no CAN log")
+    return MultiBusInProcess(scenario, config, mode)
