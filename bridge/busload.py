@@ -1,11 +1,24 @@
-"""Bus load: bits per classic CAN frame, the load of one cycle's frames (their lengths come from
-the drive protocol), and the refusal of a configuration the bitrate cannot carry at the period.
+"""Bus load: bits per classic CAN frame and per CAN FD frame, the load of one cycle's frames (their
+lengths come from the drive protocol), and the refusal of a configuration the bus cannot carry at
+the period.
 
 The estimate is the worst case (CAN-FACTS.md): a classic frame with an 11-bit id and n data bytes
 is 47 + 8n bits (SOF, arbitration, control, data, CRC, delimiters, ACK, EOF and the 3-bit
 inter-frame space) plus at most floor((34 + 8n - 1) / 4) stuff bits over the 34 + 8n bits from SOF
 to the end of the CRC: 135 bits for 8 bytes, 55 for a 0-byte SYNC. Real traffic stuffs less, so
-the percentages are upper bounds."""
+the percentages are upper bounds.
+
+A CAN FD frame (ISO 11898-1:2015, FD base format) has two phases. At the nominal (arbitration) bit
+rate: SOF, 11-bit id, RRS, IDE, FDF, res and BRS (17 bits), then CRC delimiter, ACK slot and
+delimiter, EOF and the inter-frame space (13 bits). At the data bit rate when BRS is set (else at
+the nominal one too): ESI, DLC (5 bits), the data (0-8, 12, 16, 20, 24, 32, 48 or 64 bytes: a
+length in between is padded to the next), the stuff count (4 bits: 3-bit Gray code and parity)
+and the CRC sequence, CRC-17 up to 16 data bytes, CRC-21 above, with fixed stuff bits at the start
+of the stuff count and after every fourth bit of the CRC field (6 with CRC-17, 7 with CRC-21).
+Dynamic stuffing covers SOF to the end of the data only: at most floor((22 + 8n - 1) / 4) bits, of
+which at most 4 fall in the 17 nominal-rate bits (the worst case counts them there, the slower
+phase). A frame's time is nominal bits / nominal rate + data bits / data rate; a load is the busy
+time over the period."""
 
 from __future__ import annotations
 
@@ -27,12 +40,38 @@ def frame_bits(n_data_bytes: int, extended_id: bool = False) -> int:
     return fixed + 8 * n_data_bytes + (stuffable - 1) // 4
 
 
+FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)  # data bytes a CAN FD DLC can say
+
+
+def fd_length(n_data_bytes: int) -> int:
+    """The data bytes an FD frame carrying n bytes has on the wire (padded up to a DLC's length)."""
+    for length in FD_LENGTHS:
+        if length >= n_data_bytes:
+            return length
+    raise ValueError(f"a CAN FD frame has 0..64 data bytes, got {n_data_bytes}")
+
+
+def fd_frame_bits(n_data_bytes: int, bit_rate_switch: bool = True) -> tuple[int, int]:
+    """Worst-case (nominal-rate bits, data-rate bits) of one CAN FD base-format frame, inter-frame
+    space included (module docstring); without bit-rate switch both phases run at the nominal rate."""
+    n = fd_length(n_data_bytes)
+    dynamic = (22 + 8 * n - 1) // 4  # SOF .. end of data
+    nominal_stuff = min(dynamic, 4)
+    crc, fixed_stuff = (17, 6) if n <= 16 else (21, 7)
+    nominal = 17 + 13 + nominal_stuff
+    data = 5 + 8 * n + 4 + crc + fixed_stuff + dynamic - nominal_stuff
+    return (nominal + data, 0) if not bit_rate_switch else (nominal, data)
+
+
 @dataclass(frozen=True)
 class CycleLoad:
     frames_per_cycle: int
-    bits_per_cycle: int
+    bits_per_cycle: int  # classic: bits; FD: nominal-rate bits + data-rate bits at their share of the time
     period_s: float
-    bitrate: int
+    bitrate: int  # bit/s (FD: nominal)
+    fd: bool = False
+    data_bitrate: int = 0  # bit/s of the FD data phase (0: classic)
+    busy_s: float = 0.0  # the bus's busy time per period
 
     @property
     def frames_per_s(self) -> float:
@@ -40,24 +79,41 @@ class CycleLoad:
 
     @property
     def percent(self) -> float:
-        return 100.0 * self.bits_per_cycle / (self.period_s * self.bitrate)
+        return 100.0 * self.busy_s / self.period_s
 
 
-def cycle_load(payload_lengths: Iterable[int], period_s: float, bitrate: int) -> CycleLoad:
-    """The load of frames with these data lengths sent once per period."""
+def cycle_load(payload_lengths: Iterable[int], period_s: float, bitrate: int, fd: bool = False,
+               data_bitrate: int | None = None) -> CycleLoad:
+    """The load of frames with these data lengths sent once per period; fd: as CAN FD frames, with
+    bit-rate switch to data_bitrate where it is above bitrate."""
     lengths = list(payload_lengths)
-    return CycleLoad(len(lengths), sum(frame_bits(n) for n in lengths), period_s, bitrate)
+    if not fd:
+        bits = sum(frame_bits(n) for n in lengths)
+        return CycleLoad(len(lengths), bits, period_s, bitrate, busy_s=bits / bitrate)
+    data_bitrate = data_bitrate or bitrate
+    brs = data_bitrate > bitrate
+    phases = [fd_frame_bits(n, brs) for n in lengths]
+    busy_s = sum(nominal / bitrate + data / data_bitrate for nominal, data in phases)
+    # in nominal-bit times: what the period's time holds at the nominal rate
+    return CycleLoad(len(lengths), round(busy_s * bitrate), period_s, bitrate, True, data_bitrate, busy_s)
 
 
-def check_bus_load(load: CycleLoad, max_percent: float, what: str) -> None:
-    """Refuse a cyclic load above max_percent of the bitrate, saying what would fit; `what` is the drive
-    file, the message names its key of the limit."""
+def check_bus_load(load: CycleLoad, max_percent: float, what: str, key: str = "bus", bus_name: str = "") -> None:
+    """Refuse a cyclic load above max_percent of the bus's capacity, saying what would fit; `what` is
+    the drive file, key its table of the bus (bus, buses[1]: the message names its limit's key),
+    bus_name the bus's name where the file has several."""
     if load.percent > max_percent:
-        period_min = load.bits_per_cycle / (load.bitrate * max_percent / 100.0)
+        period_min = load.busy_s / (max_percent / 100.0)
+        rate = f"{load.bitrate / 1e3:g} kbit/s"
+        if load.fd:
+            rate = f"CAN FD at {load.bitrate / 1e3:g} kbit/s, data at {load.data_bitrate / 1e6:g} Mbit/s"
+            need = f"{load.busy_s * 1e6:.0f} us (worst-case bit stuffing)"
+            more = "a higher data bitrate, fewer joints per bus, or more buses"
+        else:
+            need = f"{load.bits_per_cycle} bits (worst-case bit stuffing)"
+            more = "a higher bitrate, fewer joints per bus, more buses, or CAN FD"
         raise BusLoadError(
-            f"{what}: bus.max_load_percent: {load.frames_per_cycle} frames per {load.period_s * 1e3:g} ms period need "
-            f"{load.bits_per_cycle} bits (worst-case bit stuffing), {load.percent:.0f} % of "
-            f"{load.bitrate / 1e3:g} kbit/s, over the {max_percent:g} % allowed; "
-            f"use a period of at least {period_min * 1e3:.3f} ms, a higher bitrate, fewer joints "
-            "per bus, or CAN FD")
+            f"{what}: {key}.max_load_percent: {f'bus {bus_name}: ' if bus_name else ''}{load.frames_per_cycle} frames per {load.period_s * 1e3:g} ms period "
+            f"need {need}, {load.percent:.0f} % of {rate}, over the {max_percent:g} % allowed; "
+            f"use a period of at least {period_min * 1e3:.3f} ms, {more}")
 

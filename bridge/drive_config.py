@@ -102,7 +102,7 @@ class BusTable:
 class BusesEntry:
     """One [[buses]] entry of a drive file (instead of [bus]): a bus and the joints on it."""
 
-    joints: Annotated[list[str], Meta(min_length=1, description="names of the [[joints]] on this bus; every joint "
+    joints: Annotated[tuple[str, ...], Meta(min_length=1, description="names of the [[joints]] on this bus; every joint "
                                       "is on exactly one bus")]
     bitrate: _BITRATE
     channel: Annotated[str, Meta(description="INTERFACE:CHANNEL of this bus (socketcan:can1, ...), unique in the "

@@ -54,17 +54,14 @@ class MultiBusMaster:
         """Periods in which some bus's master clamped a command (at most one count per period and bus)."""
         return sum(getattr(m, "clamped_commands", 0) for m in self.masters)
 
-    def _all(self, call: Callable, *per_bus, at_once: bool = True) -> list:
-        """call(master, *args) on every bus, at once (each in its thread) or in turn; the results in bus
-        order. Every bus's call ends before the first failure is raised (a SafeStop naming its bus,
-        after every bus stopped)."""
-        if at_once:
-            futures = [self._pool.submit(call, m, *(a[b] for a in per_bus))
-                       for b, m in enumerate(self.masters[1:], start=1)]
-            outcomes = [_outcome(call, self.masters[0], *(a[0] for a in per_bus))]
-            outcomes += [_outcome(f.result) for f in futures]
-        else:
-            outcomes = [_outcome(call, m, *(a[b] for a in per_bus)) for b, m in enumerate(self.masters)]
+    def _all(self, call: Callable, *per_bus) -> list:
+        """call(master, *args) on every bus at once (each in its thread: a bus's drives may wait in the
+        shared plant for the others'); the results in bus order. Every bus's call ends before the first
+        failure is raised (a SafeStop naming its bus, after every bus stopped)."""
+        futures = [self._pool.submit(call, m, *(a[b] for a in per_bus))
+                   for b, m in enumerate(self.masters[1:], start=1)]
+        outcomes = [_outcome(call, self.masters[0], *(a[0] for a in per_bus))]
+        outcomes += [_outcome(f.result) for f in futures]
         for b, (value, error) in enumerate(outcomes):
             if error is not None:
                 if isinstance(error, SafeStop):
@@ -104,8 +101,8 @@ class MultiBusMaster:
 
     def write(self, tau: np.ndarray) -> None:
         tau = np.asarray(tau, dtype=float)
-        # in turn: a write only sends (the buses meet at the plant in read())
-        self._all(_write, [tau[idx] for idx in self.joints], at_once=False)
+        # at once too: a protocol's drives may step the plant on the command (MIT) rather than on a SYNC
+        self._all(_write, [tau[idx] for idx in self.joints])
 
     def applied(self) -> np.ndarray | None:
         parts = [m.applied() for m in self.masters]

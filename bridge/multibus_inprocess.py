@@ -14,6 +14,7 @@ from pathlib import Path
 
 from bridge import protocols
 from bridge.bus import BusSpec, open_bus
+from bridge.busload import CycleLoad, check_bus_load, cycle_load
 from bridge.drive_config import DriveConfig, DriveConfigError
 from bridge.inprocess import DriveThread, InProcessBus, resolve_drive_config
 from bridge.lockstep import LockstepBus
@@ -47,6 +48,7 @@ class MultiBusInProcess:
         self.synchronous = synchronous
         per_bus = self.config.bus_configs()
         self.buses = [layout for layout, _ in per_bus]
+        self.loads = check_bus_loads(self.config, scenario.period_s)
         if channels == "file":
             unnamed = [layout.name for layout in self.buses if not layout.channel]
             if unnamed:
@@ -124,6 +126,21 @@ class BusDriveReports:
 
     def __init__(self, setup: MultiBusInProcess):
         self.report = {layout.name: _plain(drives.report) for layout, drives in zip(setup.buses, setup.bus_drives)}
+
+
+def check_bus_loads(config: DriveConfig, period_s: float) -> list[CycleLoad]:
+    """Each bus's cyclic load (its protocol's frames of its joints), refused per bus (BusLoadError
+    naming the file and the bus's key) where it exceeds the bus's max_load_percent."""
+    protocol, loads = protocols.for_config(config), []
+    for b, (layout, sub) in enumerate(config.bus_configs()):
+        load = cycle_load(protocol.cycle_frame_lengths(sub), period_s, sub.bitrate, fd=sub.fd,
+                          data_bitrate=sub.data_bitrate)
+        if config.buses:
+            check_bus_load(load, layout.max_load_percent, f"{config.path}", f"buses[{b}]", layout.name)
+        else:
+            check_bus_load(load, layout.max_load_percent, f"{config.path}")
+        loads.append(load)
+    return loads
 
 
 def _plain(report):

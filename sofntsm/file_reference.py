@@ -12,7 +12,7 @@ import msgspec
 from msgspec import inspect
 
 from bridge import protocols
-from bridge.drive_config import BusTable
+from bridge.drive_config import BusesEntry, BusTable
 from controller.registry import CONTROLLERS
 from core import scenario_schema as schema
 from core.references import CSV_SHORTEST_STEP_S
@@ -35,9 +35,10 @@ JOINT_NAME_DEFAULT = "`joint1`, `joint2`, ..."  # what the generic reader gives 
 
 
 def _drive_tables() -> list[tuple[str, type]]:
-    """[bus], then each protocol's tables (bridge.protocols: the application knows no protocol by name;
+    """[bus] or [[buses]], then each protocol's tables (bridge.protocols: the application knows no protocol by name;
     one that declares no records adds none)."""
-    return [("[bus]", BusTable)] + [(f'{title} (protocol = "{name}")', record) for name in protocols.names()
+    return [("[bus]", BusTable), ("[[buses]] (instead of [bus]: an arm on several buses)", BusesEntry)] + [
+        (f'{title} (protocol = "{name}")', record) for name in protocols.names()
                                     for title, record in getattr(protocols.get(name), "file_records", ())]
 
 

@@ -80,7 +80,8 @@ class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
             node = self.network.add_node(joint.node_id, canopen.import_od(str(config.eds_path), joint.node_id))
             node.sdo.RESPONSE_TIMEOUT = config.timing.sdo_timeout_ms / 1e3
             self.nodes.append(node)
-        self.cycle_load: CycleLoad = cycle_load(cycle_frame_lengths(config, self.nodes[0].object_dictionary), period_s, config.bitrate)
+        self.cycle_load: CycleLoad = cycle_load(cycle_frame_lengths(config, self.nodes[0].object_dictionary), period_s, config.bitrate,
+                                                fd=config.fd, data_bitrate=config.data_bitrate)
         check_bus_load(self.cycle_load, config.max_bus_load_percent, f"{config.path}")
         self._diagnostics = diagnostics
         self._events = events

@@ -64,7 +64,8 @@ class MitMaster(PlantSideViews):
         self.bus_name = bus_name or getattr(bus, "channel_info", "bus")
         self.n_joints = n = len(config.joints)
         self.codec = MitCodec(config.joints, torque_limit_nm)
-        self.cycle_load: CycleLoad = cycle_load(cycle_frame_lengths(n), period_s, config.bitrate)
+        self.cycle_load: CycleLoad = cycle_load(cycle_frame_lengths(n), period_s, config.bitrate,
+                                                fd=config.fd, data_bitrate=config.data_bitrate)
         check_bus_load(self.cycle_load, config.max_bus_load_percent, f"{config.path}")
         self.startup_timeout_s = startup_timeout_s
         self._diagnostics, self._events = diagnostics, events

@@ -72,7 +72,8 @@ class OdriveMaster(PlantSideViews, EstimateChecks):
         self.bus_name = bus_name or getattr(bus, "channel_info", "bus")
         self.n_joints = len(config.joints)
         self.codec = OdriveCodec(config.joints, torque_limit_nm)
-        self.cycle_load = cycle_load(cycle_frame_lengths(config), period_s, config.bitrate)
+        self.cycle_load = cycle_load(cycle_frame_lengths(config), period_s, config.bitrate,
+                                     fd=config.fd, data_bitrate=config.data_bitrate)
         check_bus_load(self.cycle_load, config.max_bus_load_percent, f"{config.path}")
         self._diagnostics, self._events = diagnostics, events
         self.startup_timeout_s = startup_timeout_s
