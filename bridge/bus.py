@@ -2,7 +2,12 @@
 
 One code path for every python-can interface: `virtual` (in-process, threads), `socketcan`
 (vcan0, can0, ...), `udp_multicast` (between processes over IP multicast), and the hardware
-interfaces python-can has (pcan, kvaser, ...), which also get the configured bitrate."""
+interfaces python-can has (pcan, kvaser, ...), which also get the configured bitrate.
+
+CAN FD (a drive file's `fd = true`) is the link layer's alone: FdFrames sends every frame a
+protocol sends as an FD frame (bit-rate switch where the data bitrate is above the nominal one)
+and hands it FD frames of up to 8 bytes as the classic frames they carry, so a protocol's frames
+and checks (bridge.wire.is_unsupported refuses FD frames) stay as they are."""
 
 from __future__ import annotations
 
@@ -64,7 +69,8 @@ def non_loopback_interfaces(names=None) -> list[str]:
 def open_bus(spec: BusSpec, bitrate: int | None = None, receive_own_messages: bool = False, fd: bool = False,
              data_bitrate: int | None = None) -> can.BusABC:
     """Open the bus; fd: for CAN FD frames (python-can fd=True; `virtual` as a CAN FD bus; the hardware
-    interfaces also get data_bitrate, socketcan's comes from `ip link ... dbitrate`). udp_multicast is
+    interfaces also get data_bitrate, socketcan's comes from `ip link ... dbitrate`), as fd_frames(),
+    with bit-rate switch where data_bitrate is above bitrate. udp_multicast is
     refused outside a private network namespace: its datagrams would leave the host through the first
     non-loopback interface."""
     import can
@@ -89,9 +95,62 @@ def open_bus(spec: BusSpec, bitrate: int | None = None, receive_own_messages: bo
             if data_bitrate is not None and spec.interface not in _NO_BITRATE:
                 kwargs["data_bitrate"] = data_bitrate
     try:
-        return can.Bus(**kwargs)
+        bus = can.Bus(**kwargs)
     except (can.CanError, OSError, ValueError) as error:
         raise BusConfigError(f"bus {spec}: cannot open: {error}") from None
+    return fd_frames(bus, bit_rate_switch=(data_bitrate or 0) > (bitrate or 0)) if fd else bus
+
+
+def classic_view(msg: can.Message) -> can.Message:
+    """A received FD frame of up to 8 bytes as the classic frame it carries (a copy: the frame may be
+    the sender's own object, handed over by a synchronous bus); any other frame as it is."""
+    import can
+
+    if not msg.is_fd or msg.dlc > 8:
+        return msg
+    return can.Message(timestamp=msg.timestamp, arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id,
+                       is_error_frame=msg.is_error_frame, channel=msg.channel, dlc=msg.dlc, data=msg.data,
+                       is_rx=msg.is_rx, check=False)
+
+
+def fd_frames(bus: can.BusABC, bit_rate_switch: bool) -> can.BusABC:
+    """The bus as FdFrames: every frame sent as CAN FD, received FD frames of <= 8 bytes as classic; its
+    shutdown() shuts the bus down."""
+    import can
+
+    class FdFrames(can.BusABC):
+        def __init__(self, inner: can.BusABC, bit_rate_switch: bool):
+            self.wrapped, self.bit_rate_switch = inner, bit_rate_switch
+            super().__init__(channel=getattr(inner, "channel", None))
+            self.channel_info = f"{getattr(inner, 'channel_info', 'bus')}, CAN FD"
+            self._can_protocol = can.CanProtocol.CAN_FD
+
+        def _as_fd(self, msg: can.Message) -> can.Message:
+            msg.is_fd, msg.bitrate_switch = True, self.bit_rate_switch
+            return msg
+
+        def send(self, msg: can.Message, timeout: float | None = None) -> None:
+            self.wrapped.send(self._as_fd(msg), timeout)
+
+        def _recv_internal(self, timeout: float | None):
+            msg = self.wrapped.recv(timeout)  # filtered there
+            if msg is not None and msg.is_fd and msg.dlc <= 8:
+                msg.is_fd = msg.bitrate_switch = False  # a received copy: ours to change
+            return msg, True
+
+        def _send_periodic_internal(self, msgs, period, duration=None, autostart=True, modifier_callback=None):
+            msgs = [self._as_fd(m) for m in ([msgs] if isinstance(msgs, can.Message) else msgs)]
+            return self.wrapped.send_periodic(msgs, period, duration, store_task=False, autostart=autostart,
+                                              modifier_callback=modifier_callback)
+
+        def set_filters(self, filters=None) -> None:
+            self.wrapped.set_filters(filters)
+
+        def shutdown(self) -> None:
+            super().shutdown()
+            self.wrapped.shutdown()
+
+    return FdFrames(bus, bit_rate_switch)
 
 
 def filter_to_ids(bus: can.BusABC, ids) -> list[dict] | None:
@@ -101,6 +160,7 @@ def filter_to_ids(bus: can.BusABC, ids) -> list[dict] | None:
     counting what comes. Frames that get through unexpectedly are still the side's to count."""
     from can.interfaces.socketcan import SocketcanBus
 
+    bus = getattr(bus, "wrapped", bus)  # an FdFrames: the bus it sends on
     if not isinstance(bus, SocketcanBus):
         return None
     filters = [{"can_id": cob, "can_mask": 0x7FF, "extended": False} for cob in sorted(ids)]

@@ -173,8 +173,6 @@ def _data_bitrate(key: str, bus: BusTable | BusesEntry) -> int:
     if bus.data_bitrate not in FD_DATA_BITRATES:
         raise SpecError(f"{key}.data_bitrate", f"{bus.data_bitrate} is not a CAN FD data bit rate "
                         f"(one of {', '.join(map(str, FD_DATA_BITRATES))})")
-    if bus.data_bitrate < bus.bitrate:
-        raise SpecError(f"{key}.data_bitrate", f"{bus.data_bitrate} is below the arbitration bitrate {bus.bitrate}")
     return bus.data_bitrate
 
 

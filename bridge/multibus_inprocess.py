@@ -13,7 +13,7 @@ import uuid
 from pathlib import Path
 
 from bridge import protocols
-from bridge.bus import BusSpec, open_bus
+from bridge.bus import BusSpec, classic_view, fd_frames, open_bus
 from bridge.busload import CycleLoad, check_bus_load, cycle_load
 from bridge.drive_config import DriveConfig, DriveConfigError
 from bridge.inprocess import DriveThread, InProcessBus, resolve_drive_config
@@ -74,7 +74,8 @@ class MultiBusInProcess:
                 self.masters.append(self.protocol.master(
                     master_bus, config, scenario.period_s, actuation=scenario.actuation, mode=mode,
                     torque_limit_nm=_part(scenario.torque_limit_nm, layout.joints), bus_name=layout.name))
-                thread = DriveThread(drives, drive_bus)
+                # a synchronous bus hands its frames to the drives as sent: FD ones as the classic frames they carry
+                thread = DriveThread(_ClassicFrames(drives) if config.fd else drives, getattr(drive_bus, "wrapped", drive_bus))
                 self._threads.append(thread)
                 thread.start()
             diagnostics = (lambda: plant_diagnostics(self.shared.state) if self.shared.state is not None else {}) \
@@ -88,8 +89,13 @@ class MultiBusInProcess:
             raise
 
     def _open(self, spec: BusSpec, config: DriveConfig, **kwargs):
-        bus = (LockstepBus(spec.channel) if self.synchronous
-               else open_bus(spec, config.bitrate, fd=config.fd, **kwargs))
+        """The bus one side uses; a CAN FD bus's frames go as FD frames (bridge.bus.fd_frames)."""
+        if self.synchronous:
+            bus = LockstepBus(spec.channel)
+            if config.fd:
+                bus = fd_frames(bus, config.data_bitrate > config.bitrate)
+        else:
+            bus = open_bus(spec, config.bitrate, fd=config.fd, data_bitrate=config.data_bitrate, **kwargs)
         self._buses.append(bus)
         return bus
 
@@ -119,6 +125,19 @@ class MultiBusInProcess:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class _ClassicFrames:
+    """Virtual drives handed each frame by a synchronous bus as its classic view (bridge.bus)."""
+
+    def __init__(self, drives):
+        self._drives = drives
+
+    def handle(self, msg) -> None:
+        self._drives.handle(classic_view(msg))
+
+    def __getattr__(self, name: str):
+        return getattr(self._drives, name)
 
 
 class BusDriveReports:
@@ -153,12 +172,13 @@ def _part(values, joints) -> tuple:
 
 def in_process_setup(scenario: Scenario, drive_config: DriveConfig | str | Path | None = None,
                      mode: Mode = "lockstep", can_log: str | Path | None = None, spec: BusSpec | None = None):
-    """The in-process setup the drive file asks for: InProcessBus for one bus, MultiBusInProcess for
-    [[buses]] (on channels of its own: a named bus spec or a CAN log is for one bus)."""
+    """The in-process setup the drive file asks for: InProcessBus for one classic bus, MultiBusInProcess
+    for [[buses]] or CAN FD (on channels of its own: a named bus spec or a CAN log is for one classic bus)."""
     config = resolve_drive_config(drive_config, scenario.n_joints)
-    if not config.buses:
+    if not config.buses and not config.fd:
         return InProcessBus(scenario, config, mode, can_log, spec=spec)
     if can_log or spec is not None:
-        raise DriveConfigError(config.path, "buses", "an arm on several buses runs on channels of its own in one "
-                               "process: no --bus channel, no CAN log")
+        raise DriveConfigError(config.path, "buses" if config.buses else "bus.fd",
+                               "several buses or CAN FD run in-process on channels of their own: no --bus channel, "
+                               "no CAN log")
     return MultiBusInProcess(scenario, config, mode)

@@ -5,13 +5,13 @@
 #   scripts/vcan_guest.sh --check-host
 #
 # * If this host already has a usable vcan0 (or can get one: `modprobe vcan`, `ip link add dev vcan0
-#   type vcan`, `ip link set up vcan0`, same for vcan1 as far as possible), COMMAND runs directly on
-#   the host.
+#   type vcan`, `ip link set dev vcan0 mtu 72` for CAN FD, `ip link set up vcan0`, same for vcan1 as
+#   far as possible), COMMAND runs directly on the host.
 # * Otherwise (kernel without SocketCAN, e.g. CONFIG_CAN unset) it boots a throw-away QEMU guest:
 #   Debian's own kernel (the package linux-image-amd64 currently depends on, unpacked, never installed)
 #   and a small busybox initramfs that loads virtio + CAN modules, mounts the host's root over 9p,
-#   chroots into it, creates and ups vcan0 and vcan1, and runs COMMAND there. The guest sees the host's
-#   files at the same paths (writes go to the host); /tmp, /run and /dev/shm are fresh tmpfs in the
+#   chroots into it, creates and ups vcan0 and vcan1 (mtu 72: CAN FD), and runs COMMAND there. The guest
+#   sees the host's files at the same paths (writes go to the host); /tmp, /run and /dev/shm are fresh tmpfs in the
 #   guest, and there is no network apart from loopback.
 #
 # Either way COMMAND runs with cwd = project root, stdin from /dev/null, and <project>/.venv/bin first
@@ -115,6 +115,7 @@ ensure_host_vcan() {  # $1 = interface; succeeds if it exists and is up afterwar
     if [[ ! -e /sys/class/net/$i ]]; then
         modprobe vcan >/dev/null 2>&1 || true
         ip link add dev "$i" type vcan >/dev/null 2>&1 || return 1
+        ip link set dev "$i" mtu 72 >/dev/null 2>&1 || true  # CAN FD frames (the FD tests say if it is missing)
     fi
     iface_up "$i" || ip link set up "$i" >/dev/null 2>&1 || return 1
     iface_up "$i"
@@ -268,6 +269,7 @@ hostname vcan-guest
 ip link set lo up
 for c in vcan0 vcan1; do
     ip link add dev $c type vcan || fail "ip link add dev $c type vcan failed"
+    ip link set dev $c mtu 72 || fail "ip link set dev $c mtu 72 (CAN FD) failed"
     ip link set up $c || fail "ip link set up $c failed"
 done
 if [ "$tty" = 1 ]; then

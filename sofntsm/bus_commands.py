@@ -58,7 +58,7 @@ def drive_command(args: argparse.Namespace, stop: threading.Event | None = None)
     spec = shared_bus_spec(args.bus)
     scenario = load_run_scenario(args)
     config = _drive_config(args, scenario.n_joints)
-    bus = open_bus(spec, config.bitrate)
+    bus = open_bus(spec, config.bitrate, fd=config.fd, data_bitrate=config.data_bitrate)
     stop = stop or threading.Event()
     received: list[int] = []
     try:
@@ -151,7 +151,8 @@ def _control(args: argparse.Namespace, spec, scenario, config, controller: str):
     from sofntsm.run import add_bus_results, run_with_hardware
 
     # `virtual` real time: the master needs its own periodic SYNCs as its time base
-    bus = open_bus(spec, config.bitrate, receive_own_messages=args.mode == "realtime" and spec.interface == "virtual")
+    bus = open_bus(spec, config.bitrate, receive_own_messages=args.mode == "realtime" and spec.interface == "virtual",
+                   fd=config.fd, data_bitrate=config.data_bitrate)
     recorder = None
     try:
         master = for_config(config).master(bus, config, scenario.period_s, actuation=scenario.actuation, mode=args.mode,
