@@ -2,9 +2,10 @@
 (of its joints, around a view of the one plant FMU: bridge.shared_plant) and its master, composed
 into one HardwareInterface (bridge.multibus). The multi-bus counterpart of bridge.inprocess.
 
-Lockstep runs each bus on a synchronous bus of its own (bridge.lockstep); real time, or
-channels="file" (the drive file's channels, e.g. socketcan:vcan0 and socketcan:vcan1), opens each
-bus with python-can and serves its drives in a thread reading it."""
+Lockstep runs each bus on a synchronous bus of its own (bridge.lockstep); channels="file" (the
+drive file's channels, e.g. socketcan:vcan0 and socketcan:vcan1) opens each bus with python-can and
+serves its drives in a thread reading it. Real time is for one bus (a CAN FD one): several buses'
+SYNC timers start as each master's start-up ends, not in step."""
 
 from __future__ import annotations
 
@@ -47,6 +48,10 @@ class MultiBusInProcess:
             raise ValueError("the synchronous bus is for lockstep in one process on private channels")
         self.synchronous = synchronous
         per_bus = self.config.bus_configs()
+        if mode == "realtime" and len(per_bus) > 1:
+            # each master starts its own SYNC timer as its start-up ends: the buses' periods neither
+            # start together nor stay in step, and the shared plant cannot wait for them
+            raise DriveConfigError(self.config.path, "buses", "several buses run in lockstep only, not in real time")
         self.buses = [layout for layout, _ in per_bus]
         self.loads = check_bus_loads(self.config, scenario.period_s)
         if channels == "file":
