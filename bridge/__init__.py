@@ -6,7 +6,7 @@ Generic modules, one job each (none knows a drive protocol or the joint count):
     bus            a python-can bus from "INTERFACE:CHANNEL" (virtual, socketcan, udp_multicast, ...)
     lockstep       a synchronous bus: frames handled in the sender's thread (in-process lockstep)
     wire           counting what arrives unexpected
-    busload        frame bits, the load of a cycle, its refusal
+    busload        frame bits (classic and CAN FD), the load of a cycle, its refusal
     timing         the period on the wire, real-time statistics
     canlog         candump logs of a run
     dbc            `python -m bridge.dbc`: the DBC of a setup, from its protocol

@@ -11,6 +11,7 @@ the whole arm's, given by the caller. Nothing here knows a protocol."""
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
@@ -41,6 +42,7 @@ class MultiBusMaster:
         self._diagnostics, self._events, self._on_safe_stop = diagnostics, events, on_safe_stop
         # the first bus is served in the caller's thread, each other in its own
         self._pool = ThreadPoolExecutor(max_workers=max(1, len(self.masters) - 1), thread_name_prefix="bus")
+        self._failures = itertools.count(1)  # next() is atomic in CPython: the order buses failed in
         self._q = np.zeros(self.n_joints)
         self._qdot = np.zeros(self.n_joints)
 
@@ -58,17 +60,30 @@ class MultiBusMaster:
         """call(master, *args) on every bus at once (each in its thread: a bus's drives may wait in the
         shared plant for the others'); the results in bus order. Every bus's call ends before the first
         failure is raised (a SafeStop naming its bus, after every bus stopped)."""
-        futures = [self._pool.submit(call, m, *(a[b] for a in per_bus))
+        futures = [self._pool.submit(self._guarded, b, call, m, *(a[b] for a in per_bus))
                    for b, m in enumerate(self.masters[1:], start=1)]
-        outcomes = [_outcome(call, self.masters[0], *(a[0] for a in per_bus))]
-        outcomes += [_outcome(f.result) for f in futures]
-        for b, (value, error) in enumerate(outcomes):
-            if error is not None:
-                if isinstance(error, SafeStop):
-                    self._safe_stop(f"bus {self.names[b]}: {error}")
-                self._safe_stop_quietly(f"bus {self.names[b]}: {type(error).__name__}: {error}")
-                raise error
-        return [value for value, _ in outcomes]
+        outcomes = [self._guarded(0, call, self.masters[0], *(a[0] for a in per_bus))]
+        outcomes += [f.result() for f in futures]
+        failed = [(order, b, error) for b, (_, error, order) in enumerate(outcomes) if error is not None]
+        if failed:  # the first to fail is the cause: the others may have failed of its consequences
+            _, b, error = min(failed, key=lambda f: f[0])
+            if isinstance(error, SafeStop):
+                self._safe_stop(f"bus {self.names[b]}: {error}")
+            self._safe_stop_quietly(f"bus {self.names[b]}: {type(error).__name__}: {error}")
+            raise error
+        return [value for value, _, _ in outcomes]
+
+    def _guarded(self, b: int, call: Callable, *args) -> tuple[object, BaseException | None, int]:
+        """(call(*args), None, 0), or (None, what it raised, its place among the failures): raised by _all
+        after every bus's call. A failure calls on_safe_stop at once, so that no other bus's drives wait
+        for this one meanwhile."""
+        try:
+            return call(*args), None, 0
+        except Exception as error:  # noqa: BLE001 - handed back, raised after every bus's call
+            order = next(self._failures)
+            if self._on_safe_stop is not None:
+                self._on_safe_stop(f"bus {self.names[b]}: {error}")
+            return None, error, order
 
     def _safe_stop(self, reason: str) -> None:
         self._safe_stop_quietly(reason)
@@ -160,8 +175,3 @@ def _write(master, tau: np.ndarray) -> None:
     master.write(tau)
 
 
-def _outcome(call: Callable, *args) -> tuple[object, BaseException | None]:
-    try:
-        return call(*args), None
-    except Exception as error:  # noqa: BLE001 - handed back, raised by the caller after every bus's call
-        return None, error

@@ -108,7 +108,7 @@ class SharedPlant:
                 waiting = [self.names[b] for b in range(len(self.groups)) if b not in self._torques]
                 self._fail_locked(f"{', '.join(waiting)} did not step from t = {t} s within {self.wait_s:g} s "
                                   f"of {self.names[bus]}: the plant stops for every bus")
-            if self._failed is not None:
+            elif self._generation == generation:  # woken by a failure, not by the step
                 raise PlantError(self._failed)
             return self.state
 

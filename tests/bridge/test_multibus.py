@@ -16,8 +16,11 @@ from bridge.busload import BusLoadError
 from bridge.cia402.profile import State
 from bridge.drive_config import DriveConfigError, load_drive_config
 from bridge.inprocess import InProcessBus
+from bridge.multibus import MultiBusMaster
 from bridge.multibus_inprocess import MultiBusInProcess, check_bus_loads
 from bridge.shared_plant import SharedPlant
+from core.events import Event
+from core.hardware import JointSample, SafeStop
 from core.measurement import Identity
 from plant_fmu.plant import PlantError, PlantState
 from tests.bridge.conftest import assert_traces_identical, run, run_direct
@@ -96,6 +99,59 @@ def test_a_safe_stop_on_one_bus_takes_every_bus_to_its_safe_state(paper, tmp_pat
     assert 100 <= result.trace.length <= 102  # the trace is kept up to the stop
     assert states[1] == [State.FAULT]
     assert states[0] == [State.SWITCHED_ON]  # bus a's drive: "disable operation", no torque
+
+
+class _FakeMaster:
+    """A bus master of n joints whose q is its joint values, recording what it was given."""
+
+    def __init__(self, values, fail_at: int | None = None):
+        self.values, self.fail_at, self.k = np.asarray(values, dtype=float), fail_at, 0
+        self.n_joints = len(values)
+        self.written, self.stopped = [], 0
+
+    def start(self, t0):
+        self.k = 0
+
+    def read(self):
+        if self.k == self.fail_at:
+            raise SafeStop(f"t = {self.k * 0.001:.6f} s: a drive in fault")
+        return JointSample(self.k * 0.001, self.values.copy(), -self.values)
+
+    def write(self, tau):
+        self.written.append(np.array(tau))
+        self.k += 1
+
+    def applied(self):
+        return self.written[-1] / 2
+
+    def events(self):
+        return [Event(0.0, "something", "info")]
+
+    def stop(self):
+        self.stopped += 1
+
+    def close(self):
+        self.stop()
+
+
+def test_the_composition_keeps_the_arms_joint_order_and_stops_every_bus_on_one_safe_stop():
+    """Joints 0 and 2 on one bus, 1 on the other; the second bus stops at its third period."""
+    masters = [_FakeMaster([10.0, 12.0]), _FakeMaster([11.0], fail_at=2)]
+    reasons = []
+    composed = MultiBusMaster(masters, [(0, 2), (1,)], ["x", "y"], on_safe_stop=reasons.append)
+    composed.start(0.0)
+    sample = composed.read()
+    assert sample.q.tolist() == [10.0, 11.0, 12.0] and sample.qdot.tolist() == [-10.0, -11.0, -12.0]
+    composed.write(np.array([1.0, 2.0, 3.0]))
+    assert masters[0].written[-1].tolist() == [1.0, 3.0] and masters[1].written[-1].tolist() == [2.0]
+    assert composed.applied().tolist() == [0.5, 1.0, 1.5]
+    assert [e.text for e in composed.events()] == ["bus x: something", "bus y: something"]
+    composed.read(), composed.write(np.zeros(3))
+    with pytest.raises(SafeStop, match=r"^bus y: t = 0.002000 s: a drive in fault$"):
+        composed.read()
+    assert reasons and reasons[0].startswith("bus y:")  # the shared plant told at once
+    assert [m.stopped for m in masters] == [1, 1]  # every bus to its safe state
+    composed.close()
 
 
 class _CountingPlant:
