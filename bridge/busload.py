@@ -72,6 +72,13 @@ class CycleLoad:
     fd: bool = False
     data_bitrate: int = 0  # bit/s of the FD data phase (0: classic)
     busy_s: float = 0.0  # the bus's busy time per period
+    classic_bits: int = 0  # what the same frames take as classic frames (FD: of up to 8 bytes)
+
+    @property
+    def s_per_classic_bit(self) -> float:
+        """Bus time per worst-case classic frame bit: what a count of classic bits (bridge.statistics
+        counts frames so) takes on this bus; FD: at this cycle's mix of frames."""
+        return self.busy_s / self.classic_bits if self.fd and self.classic_bits else 1.0 / self.bitrate
 
     @property
     def frames_per_s(self) -> float:
@@ -95,7 +102,8 @@ def cycle_load(payload_lengths: Iterable[int], period_s: float, bitrate: int, fd
     phases = [fd_frame_bits(n, brs) for n in lengths]
     busy_s = sum(nominal / bitrate + data / data_bitrate for nominal, data in phases)
     # in nominal-bit times: what the period's time holds at the nominal rate
-    return CycleLoad(len(lengths), round(busy_s * bitrate), period_s, bitrate, True, data_bitrate, busy_s)
+    classic = sum(frame_bits(n) for n in lengths if n <= 8)
+    return CycleLoad(len(lengths), round(busy_s * bitrate), period_s, bitrate, True, data_bitrate, busy_s, classic)
 
 
 def check_bus_load(load: CycleLoad, max_percent: float, what: str, key: str = "bus", bus_name: str = "") -> None:

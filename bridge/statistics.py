@@ -46,9 +46,9 @@ def bus_report(bus_name: str, mode: str, actuation: str, periods: int, period_s:
     out = {
         "bus": bus_name, "mode": mode, "actuation": actuation, "periods": periods,
         "configured_load": {"frames_per_s": load.frames_per_s, "percent_worst_case": load.percent,
-                            "bitrate": load.bitrate},
+                            "bitrate": load.bitrate, **({"data_bitrate": load.data_bitrate} if load.fd else {})},
         "measured_load": {"frames_per_s": traffic.frames / span,
-                          "percent_worst_case": 100.0 * traffic.bits / (span * load.bitrate),
+                          "percent_worst_case": 100.0 * traffic.bits * load.s_per_classic_bit / span,
                           "per": "simulated second" if mode == "lockstep" else "wall-clock second"},
         "ignored_frames": wire.as_dict(),
     }

@@ -11,8 +11,9 @@ def format_report(report: dict) -> str:
                          for name, bus in report["buses"].items())
     lines = [f"bus {report['bus']}, {report['mode']}, actuation {report['actuation']}, {report['periods']} periods"]
     c, m = report["configured_load"], report["measured_load"]
+    rate = f"{c['bitrate'] / 1e3:g} kbit/s" + (f", CAN FD data {c['data_bitrate'] / 1e6:g} Mbit/s" if "data_bitrate" in c else "")
     lines.append(f"  bus load: configured {c['frames_per_s']:.0f} frames/s = {c['percent_worst_case']:.1f} % of "
-                 f"{c['bitrate'] / 1e3:g} kbit/s (worst-case stuffing); measured {m['frames_per_s']:.0f} frames "
+                 f"{rate} (worst-case stuffing); measured {m['frames_per_s']:.0f} frames "
                  f"per {m['per']} = {m['percent_worst_case']:.1f} %")
     ignored = {k: v for k, v in report["ignored_frames"].items() if v}
     lines.append(f"  ignored frames: {ignored or 'none'}")

@@ -70,8 +70,13 @@ def test_a_run_over_one_fd_bus_is_identical_to_the_direct_loop(paper, tmp_path):
     with MultiBusInProcess(scenario, config) as setup:
         actual = run(scenario, setup.master)
         (drives,) = setup.bus_drives
+        (report,) = setup.master.report()["buses"].values()
     assert_traces_identical(expected, actual)
     assert drives.report.wire.as_dict() == dict.fromkeys(drives.report.wire.as_dict(), 0)  # no frame refused
+    # the load measured is the FD one (the frames counted at the cycle's FD time), not the classic one
+    configured, measured = report["configured_load"], report["measured_load"]
+    assert configured["data_bitrate"] == 5_000_000 and configured["percent_worst_case"] < 40
+    assert measured["percent_worst_case"] == pytest.approx(configured["percent_worst_case"], rel=0.02)
 
 
 def test_the_frames_on_an_fd_bus_are_fd_frames_with_bit_rate_switch(paper, tmp_path):
