@@ -23,8 +23,10 @@ SECONDS = 0.2  # Python under QEMU TCG is slow
 
 
 def _drive_file(tmp_path: Path, buses: str) -> Path:
+    """The shipped two-link file with these buses, and a heartbeat time-out for Python under TCG."""
     text = (ROOT / "bridge" / "drives" / "virtual_two_link.toml").read_text()
     text = text.replace('eds = "../', f'eds = "{ROOT}/bridge/')
+    text = text.replace("heartbeat_timeout_ms = 350", "heartbeat_timeout_ms = 3000")
     start = text.index("[bus]\n")
     end = text.index("[timing]")
     path = tmp_path / "drives.toml"
@@ -32,15 +34,24 @@ def _drive_file(tmp_path: Path, buses: str) -> Path:
     return path
 
 
-def _listen(channel: str, fd: bool = False) -> can.BusABC:
-    return can.Bus(interface="socketcan", channel=channel, fd=fd)
+class _Listener:
+    """Every frame on a channel, read as it comes (a socket's buffer holds only a few hundred)."""
 
+    def __init__(self, channel: str, fd: bool = False):
+        self.bus = can.Bus(interface="socketcan", channel=channel, fd=fd)
+        self.reader = can.BufferedReader()
+        self.notifier = can.Notifier(self.bus, [self.reader], timeout=0.05)
 
-def _drain(bus: can.BusABC) -> list[can.Message]:
-    frames = []
-    while (msg := bus.recv(0.0)) is not None:
-        frames.append(msg)
-    return frames
+    def frames(self) -> list[can.Message]:
+        self.notifier.stop(5.0)
+        frames = []
+        while (msg := self.reader.get_message(0.0)) is not None:
+            frames.append(msg)
+        return frames
+
+    def close(self) -> None:
+        self.notifier.stop(5.0)
+        self.bus.shutdown()
 
 
 def test_two_buses_on_vcan0_and_vcan1_are_identical_to_the_direct_loop(tmp_path):
@@ -62,20 +73,22 @@ joints = ["elbow"]
 
 '''))
     expected = run_direct(scenario, config)
-    listeners = [_listen("vcan0"), _listen("vcan1")]
+    listeners = [_Listener("vcan0"), _Listener("vcan1")]
     try:
         with MultiBusInProcess(scenario, config, channels="file") as setup:
             actual = run(scenario, setup.master)
             report = setup.master.report()
-        frames = [_drain(bus) for bus in listeners]
+            syncs = [drives.report.syncs for drives in setup.bus_drives]
+        frames = [listener.frames() for listener in listeners]
     finally:
-        for bus in listeners:
-            bus.shutdown()
+        for listener in listeners:
+            listener.close()
     assert_traces_identical(expected, actual)
     assert list(report["buses"]) == ["shoulder bus", "elbow bus"]
-    for bus_frames, node in zip(frames, (1, 2)):  # one SYNC per bus and period, each bus its own node's PDOs
+    assert syncs == [scenario.n_steps] * 2  # one SYNC per bus and period
+    for bus_frames, node in zip(frames, (1, 2)):  # each bus its own node's PDOs, none of the other's
         ids = [msg.arbitration_id for msg in bus_frames]
-        assert ids.count(0x080) == scenario.n_steps
+        assert ids.count(0x080) >= scenario.n_steps
         assert {0x180 + node, 0x280 + node, 0x200 + node} <= set(ids)
         assert not {0x180 + 3 - node, 0x200 + 3 - node} & set(ids)
 
@@ -95,14 +108,14 @@ joints = ["shoulder", "elbow"]
 
 '''))
     expected = run_direct(scenario, config)
-    listener = _listen("vcan0", fd=True)
+    listener = _Listener("vcan0", fd=True)
     try:
         with MultiBusInProcess(scenario, config, channels="file") as setup:
             actual = run(scenario, setup.master)
             (drives,) = setup.bus_drives
-        frames = _drain(listener)
+        frames = listener.frames()
     finally:
-        listener.shutdown()
+        listener.close()
     assert_traces_identical(expected, actual)
     assert drives.report.wire.as_dict() == dict.fromkeys(drives.report.wire.as_dict(), 0)  # none refused
     cyclic = [msg for msg in frames if msg.arbitration_id in (0x080, 0x181, 0x182, 0x281, 0x282, 0x201, 0x202)]
