@@ -68,11 +68,11 @@ def non_loopback_interfaces(names=None) -> list[str]:
 
 def open_bus(spec: BusSpec, bitrate: int | None = None, receive_own_messages: bool = False, fd: bool = False,
              data_bitrate: int | None = None) -> can.BusABC:
-    """Open the bus; fd: for CAN FD frames (python-can fd=True; `virtual` as a CAN FD bus; the hardware
+    """Open the bus. fd: for CAN FD frames (python-can fd=True; `virtual` as a CAN FD bus; the hardware
     interfaces also get data_bitrate, socketcan's comes from `ip link ... dbitrate`), as fd_frames(),
-    with bit-rate switch where data_bitrate is above bitrate. udp_multicast is
-    refused outside a private network namespace: its datagrams would leave the host through the first
-    non-loopback interface."""
+    with bit-rate switch where data_bitrate is above bitrate. udp_multicast is refused outside a
+    private network namespace: its datagrams would leave the host through the first non-loopback
+    interface."""
     import can
 
     kwargs: dict = {"interface": spec.interface, "channel": spec.channel}

@@ -59,8 +59,8 @@ class MultiBusInProcess:
             if unnamed:
                 raise DriveConfigError(self.config.path, "buses", f"{', '.join(unnamed)}: no channel to open")
         tag = uuid.uuid4().hex
-        self.specs = [BusSpec.parse(layout.channel) if channels == "file" else BusSpec("virtual", f"sofntsm-{tag}-{b}")
-                      for b, layout in enumerate(self.buses)]
+        self.specs = [BusSpec.parse(layout.channel) if channels == "file"
+                      else BusSpec("virtual", f"sofntsm-{tag}-{b}") for b, layout in enumerate(self.buses)]
         self._owns_plant = plant is None
         self.plant = plant or PlantFmu()
         self.bus_drives, self.masters, self._threads, self._buses = [], [], [], []
@@ -71,7 +71,8 @@ class MultiBusInProcess:
                                       [layout.name for layout in self.buses], wait_s)
             for b, ((layout, config), spec) in enumerate(zip(per_bus, self.specs)):
                 # real time on `virtual`: the master sees its own periodic SYNCs (bridge.inprocess)
-                master_bus = self._open(spec, config, receive_own_messages=mode == "realtime" and spec.interface == "virtual")
+                master_bus = self._open(spec, config,
+                                        receive_own_messages=mode == "realtime" and spec.interface == "virtual")
                 drive_bus = self._open(spec, config)
                 drives = self.protocol.virtual_drives(drive_bus, self.shared.view(b), config,
                                                       self.shared.measurement_view(b), mode)
@@ -80,18 +81,23 @@ class MultiBusInProcess:
                     master_bus, config, scenario.period_s, actuation=scenario.actuation, mode=mode,
                     torque_limit_nm=_part(scenario.torque_limit_nm, layout.joints), bus_name=layout.name))
                 # a synchronous bus hands its frames to the drives as sent: FD ones as the classic frames they carry
-                thread = DriveThread(_ClassicFrames(drives) if config.fd else drives, getattr(drive_bus, "wrapped", drive_bus))
+                thread = DriveThread(_ClassicFrames(drives) if config.fd else drives,
+                                     getattr(drive_bus, "wrapped", drive_bus))
                 self._threads.append(thread)
                 thread.start()
-            diagnostics = (lambda: plant_diagnostics(self.shared.state) if self.shared.state is not None else {}) \
-                if mode == "lockstep" else None
+            # lockstep: the trace gets the plant's true state, as the direct loop gives it (bridge.inprocess)
             self.master = MultiBusMaster(self.masters, [layout.joints for layout in self.buses],
-                                         [layout.name for layout in self.buses], diagnostics=diagnostics,
+                                         [layout.name for layout in self.buses],
+                                         diagnostics=self._diagnostics if mode == "lockstep" else None,
                                          events=lambda: plant_events(self.shared.take_messages()),
                                          on_safe_stop=self.shared.fail)
         except BaseException:
             self.close()
             raise
+
+    def _diagnostics(self) -> dict:
+        state = self.shared.state
+        return plant_diagnostics(state) if state is not None else {}
 
     def _open(self, spec: BusSpec, config: DriveConfig, **kwargs):
         """The bus one side uses; a CAN FD bus's frames go as FD frames (bridge.bus.fd_frames)."""
