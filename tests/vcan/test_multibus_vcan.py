@@ -117,7 +117,10 @@ joints = ["shoulder", "elbow"]
     finally:
         listener.close()
     assert_traces_identical(expected, actual)
-    assert drives.report.wire.as_dict() == dict.fromkeys(drives.report.wire.as_dict(), 0)  # none refused
+    # no frame refused (unsupported_frame: an FD frame the link layer did not hand over as classic);
+    # own_echo: the drives' heartbeats, which the kernel's BCM sends, come back to their socket
+    wire = drives.report.wire.as_dict()
+    assert {kind: count for kind, count in wire.items() if kind != "own_echo"} == dict.fromkeys(set(wire) - {"own_echo"}, 0)
     cyclic = [msg for msg in frames if msg.arbitration_id in (0x080, 0x181, 0x182, 0x281, 0x282, 0x201, 0x202)]
     assert len(cyclic) >= 7 * scenario.n_steps
     assert all(msg.is_fd and msg.bitrate_switch for msg in frames)
