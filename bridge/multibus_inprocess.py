@@ -33,18 +33,23 @@ class MultiBusInProcess:
     virtual drives (tests: their counters), .shared the plant behind them.
 
     channels: "private" (a channel of their own per bus, named after the setup) or "file" (each bus
-    on its [[buses]] channel, which then every bus must have). synchronous: as InProcessBus's."""
+    on its [[buses]] channel, which then every bus must have); spec: the one bus of a [bus] file on
+    this channel instead. synchronous: as InProcessBus's."""
 
     def __init__(self, scenario: Scenario, drive_config: DriveConfig | str | Path | None = None,
                  mode: Mode = "lockstep", plant: PlantFmu | None = None, channels: str = "private",
-                 synchronous: bool | None = None, wait_s: float = DEFAULT_WAIT_S):
+                 synchronous: bool | None = None, wait_s: float = DEFAULT_WAIT_S, spec: BusSpec | None = None):
         self.config = resolve_drive_config(drive_config, scenario.n_joints)
         self.protocol = protocols.for_config(self.config)
         if channels not in ("private", "file"):
             raise ValueError(f"channels must be 'private' or 'file', got {channels!r}")
+        if spec is not None and self.config.buses:
+            raise DriveConfigError(self.config.path, "buses", f"several buses, one bus spec {spec}: give each bus "
+                                   "its channel in the file")
+        private = channels == "private" and spec is None
         if synchronous is None:
-            synchronous = mode == "lockstep" and channels == "private"
-        if synchronous and (mode != "lockstep" or channels != "private"):
+            synchronous = mode == "lockstep" and private
+        if synchronous and (mode != "lockstep" or not private):
             raise ValueError("the synchronous bus is for lockstep in one process on private channels")
         self.synchronous = synchronous
         per_bus = self.config.bus_configs()
@@ -59,8 +64,9 @@ class MultiBusInProcess:
             if unnamed:
                 raise DriveConfigError(self.config.path, "buses", f"{', '.join(unnamed)}: no channel to open")
         tag = uuid.uuid4().hex
-        self.specs = [BusSpec.parse(layout.channel) if channels == "file"
-                      else BusSpec("virtual", f"sofntsm-{tag}-{b}") for b, layout in enumerate(self.buses)]
+        self.specs = [spec] if spec is not None else [
+            BusSpec.parse(layout.channel) if channels == "file" else BusSpec("virtual", f"sofntsm-{tag}-{b}")
+            for b, layout in enumerate(self.buses)]
         self._owns_plant = plant is None
         self.plant = plant or PlantFmu()
         self.bus_drives, self.masters, self._threads, self._buses = [], [], [], []
@@ -184,12 +190,11 @@ def _part(values, joints) -> tuple:
 def in_process_setup(scenario: Scenario, drive_config: DriveConfig | str | Path | None = None,
                      mode: Mode = "lockstep", can_log: str | Path | None = None, spec: BusSpec | None = None):
     """The in-process setup the drive file asks for: InProcessBus for one classic bus, MultiBusInProcess
-    for [[buses]] or CAN FD (on channels of its own: a named bus spec or a CAN log is for one classic bus)."""
+    for [[buses]] (on channels of their own) or one CAN FD bus (on its own channel, or spec's)."""
     config = resolve_drive_config(drive_config, scenario.n_joints)
     if not config.buses and not config.fd:
         return InProcessBus(scenario, config, mode, can_log, spec=spec)
-    if can_log or spec is not None:
+    if can_log:  # bridge.canlog records classic frames of one bus
         raise DriveConfigError(config.path, "buses" if config.buses else "bus.fd",
-                               "several buses or CAN FD run in-process on channels of their own: no --bus channel, "
-                               "no CAN log")
-    return MultiBusInProcess(scenario, config, mode)
+                               "no CAN log (--can-log) of several buses or of CAN FD")
+    return MultiBusInProcess(scenario, config, mode, spec=spec)

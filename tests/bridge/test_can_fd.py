@@ -11,7 +11,8 @@ import pytest
 
 from bridge.busload import BusLoadError, cycle_load, fd_frame_bits, fd_length, frame_bits
 from bridge.drive_config import DriveConfigError, load_drive_config
-from bridge.multibus_inprocess import MultiBusInProcess, check_bus_loads
+from bridge.bus import BusSpec
+from bridge.multibus_inprocess import MultiBusInProcess, check_bus_loads, in_process_setup
 from tests.bridge.conftest import assert_traces_identical, run, run_direct
 from tests.bridge.test_multibus import DRIVES
 
@@ -99,6 +100,23 @@ def test_the_frames_on_an_fd_bus_are_fd_frames_with_bit_rate_switch(paper, tmp_p
     assert {0x080, 0x181, 0x281, 0x201, 0x182} <= ids  # SYNC, TPDOs, RPDOs: the protocol's frames
     assert all(msg.is_fd and msg.bitrate_switch for msg in frames)
     assert drives.report.wire.as_dict() == dict.fromkeys(drives.report.wire.as_dict(), 0)
+
+
+def test_an_fd_bus_on_a_named_channel(paper, tmp_path):
+    """`sofntsm run --bus virtual:NAME` with an FD drive file: the bus on that channel."""
+    scenario = paper.with_duration(0.05)
+    config = _fd_two_link(tmp_path)
+    spec = BusSpec("virtual", f"fd-test-{tmp_path.name}")
+    with in_process_setup(scenario, config, spec=spec) as setup:
+        listener = can.Bus(interface="virtual", channel=spec.channel, protocol=can.CanProtocol.CAN_FD)
+        try:
+            run(scenario, setup.master)
+            msg = listener.recv(1.0)
+        finally:
+            listener.shutdown()
+    assert msg is not None and msg.is_fd
+    with pytest.raises(DriveConfigError, match=r": bus.fd: no CAN log"):
+        in_process_setup(scenario, config, can_log=tmp_path / "fd.log")
 
 
 def test_no_bit_rate_switch_without_a_faster_data_phase(paper, tmp_path):
