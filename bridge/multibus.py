@@ -42,6 +42,7 @@ class MultiBusMaster:
         self._diagnostics, self._events, self._on_safe_stop = diagnostics, events, on_safe_stop
         # the first bus is served in the caller's thread, each other in its own
         self._pool = ThreadPoolExecutor(max_workers=max(1, len(self.masters) - 1), thread_name_prefix="bus")
+        self.clamped_commands = 0
         self._failures = itertools.count(1)  # next() is atomic in CPython: the order buses failed in
         self._q = np.zeros(self.n_joints)
         self._qdot = np.zeros(self.n_joints)
@@ -51,10 +52,8 @@ class MultiBusMaster:
         """The first bus's wall-clock period times (real time: its SYNCs pace the loop with the others')."""
         return self.masters[0].times
 
-    @property
-    def clamped_commands(self) -> int:
-        """Periods in which some bus's master clamped a command (at most one count per period and bus)."""
-        return sum(getattr(m, "clamped_commands", 0) for m in self.masters)
+    def _clamped_by_bus(self) -> list[int]:
+        return [getattr(m, "clamped_commands", 0) for m in self.masters]
 
     def _all(self, call: Callable, *per_bus) -> list:
         """call(master, *args) on every bus at once (each in its thread: a bus's drives may wait in the
@@ -95,6 +94,7 @@ class MultiBusMaster:
         self.stop()
 
     def start(self, t0: float) -> None:
+        self.clamped_commands = 0  # periods in which some bus's master clamped a command
         for b, master in enumerate(self.masters):  # in turn: bringing drives up is not cyclic
             try:
                 master.start(t0)
@@ -116,8 +116,11 @@ class MultiBusMaster:
 
     def write(self, tau: np.ndarray) -> None:
         tau = np.asarray(tau, dtype=float)
+        before = self._clamped_by_bus()
         # at once too: a protocol's drives may step the plant on the command (MIT) rather than on a SYNC
         self._all(_write, [tau[idx] for idx in self.joints])
+        if self._clamped_by_bus() != before:  # a period clamped on any bus counts once, as DirectHardware counts
+            self.clamped_commands += 1
 
     def applied(self) -> np.ndarray | None:
         parts = [m.applied() for m in self.masters]

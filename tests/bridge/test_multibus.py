@@ -72,6 +72,19 @@ def test_noise_and_next_period_actuation_with_the_drives_in_their_threads(paper_
     assert not np.array_equal(actual.trace["q"], actual.trace["q_true"])
 
 
+def test_a_torque_limit_is_split_over_the_buses_and_clamped_periods_counted_as_directly(paper, tmp_path):
+    scenario = dataclasses.replace(paper.with_duration(0.5), torque_limit_nm=(20.0, 8.0))
+    split = load_drive_config(over_buses(tmp_path))
+    expected = run_direct(scenario, split)
+    with MultiBusInProcess(scenario, split) as setup:
+        actual = run(scenario, setup.master)
+        per_bus = [master.clamped_commands for master in setup.masters]
+        clamped = setup.master.clamped_commands
+    assert_traces_identical(expected, actual)  # tau_applied included: each bus clamps to its joint's limit
+    assert min(per_bus) > 0, "the limits must bite on both buses"
+    assert clamped == expected.clamped_commands < sum(per_bus)  # both buses clamping in a period: one period
+
+
 def test_another_protocols_masters_compose_alike(paper, tmp_path):
     """Nothing in the composition is CiA 402's: MIT-mode drives, whose plant steps on the commands."""
     scenario = paper.with_duration(0.5)
