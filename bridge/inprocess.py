@@ -92,7 +92,7 @@ class InProcessBus:
         self.spec = spec or BusSpec("virtual", f"sofntsm-{uuid.uuid4().hex}")
         self.synchronous = synchronous
         self._owns_plant = plant is None
-        self.plant = plant or PlantFmu()
+        self.plant = plant or scenario.plant.open()
         self.recorder = self.drives = self.master = self.drive_thread = None
         self._buses = []
         try:

@@ -17,9 +17,13 @@ from sofntsm.cli_common import (EXIT_INTERRUPTED, EXIT_OK, EXIT_SAFE_STOP, check
 
 
 def _drive_config(args: argparse.Namespace, n_joints: int):
+    from bridge.drive_config import DriveConfigError
     from bridge.inprocess import resolve_drive_config
 
-    return resolve_drive_config(args.drives, n_joints)
+    config = resolve_drive_config(args.drives, n_joints)
+    if config.buses:  # a process per bus and side is not built: the in-process run composes the buses
+        raise DriveConfigError(config.path, "buses", "several buses run in one process only (sofntsm run --bus virtual)")
+    return config
 
 
 @contextlib.contextmanager
@@ -53,7 +57,7 @@ def drive_command(args: argparse.Namespace, stop: threading.Event | None = None)
     spec = shared_bus_spec(args.bus)
     scenario = load_run_scenario(args)
     config = _drive_config(args, scenario.n_joints)
-    bus = open_bus(spec, config.bitrate)
+    bus = open_bus(spec, config.bitrate, fd=config.fd, data_bitrate=config.data_bitrate)
     stop = stop or threading.Event()
     received: list[int] = []
     try:
@@ -146,7 +150,8 @@ def _control(args: argparse.Namespace, spec, scenario, config, controller: str):
     from sofntsm.run import add_bus_results, run_with_hardware
 
     # `virtual` real time: the master needs its own periodic SYNCs as its time base
-    bus = open_bus(spec, config.bitrate, receive_own_messages=args.mode == "realtime" and spec.interface == "virtual")
+    bus = open_bus(spec, config.bitrate, receive_own_messages=args.mode == "realtime" and spec.interface == "virtual",
+                   fd=config.fd, data_bitrate=config.data_bitrate)
     recorder = None
     try:
         master = for_config(config).master(bus, config, scenario.period_s, actuation=scenario.actuation, mode=args.mode,

@@ -91,10 +91,12 @@ def run_on_bus(scenario: Scenario, controller_name: str, drive_config=None, mode
     """The scenario with the CiA 402 master and the virtual drives around the plant FMU in this
     process, over `spec` (a bridge BusSpec both can share from one process), by default a python-can
     `virtual` channel of their own (the `virtual` transport)."""
-    from bridge.inprocess import InProcessBus, resolve_drive_config
+    from bridge.inprocess import resolve_drive_config
+    from bridge.multibus_inprocess import in_process_setup
 
     config = resolve_drive_config(drive_config, scenario.n_joints)  # its joint count before the plant is built
-    with scenario.plant.open() as plant, InProcessBus(scenario, config, mode, can_log, plant=plant, spec=spec) as setup:
+    with scenario.plant.open() as plant, \
+            in_process_setup(scenario, config, mode, can_log, spec=spec, plant=plant) as setup:
         run = run_with_hardware(scenario, controller_name, setup.master, on_step)
         add_bus_results(run, setup.master, mode, setup.drives)
     return run
