@@ -12,8 +12,8 @@ import pytest
 
 from bridge import protocols
 from bridge.drive_config import DriveConfig, load_drive_config
-from plant_fmu.plant import PlantFmu
 from core.hardware import DirectHardware
+from core.plant_setup import configure_plant
 from core.loop import GridReference, RunResult, run_loop
 from sofntsm.run import make_controller
 from core.scenario import Scenario, load_scenario
@@ -49,8 +49,8 @@ def run(scenario: Scenario, hardware, on_step=None, controller: str | None = Non
 
 def run_direct(scenario: Scenario, config: DriveConfig | None, controller: str | None = None) -> RunResult:
     """The direct loop; with a drive configuration, quantized by its codec as the bus quantizes."""
-    with PlantFmu() as plant:
-        plant.set_parameters(scenario.plant_parameters)
+    with scenario.plant.open() as plant:
+        configure_plant(plant, scenario)
         if config is None:
             limit = np.array(scenario.torque_limit_nm) if scenario.torque_limit_nm else None
             hardware = DirectHardware(plant, scenario.period_s, scenario.measurement(), limit, scenario.actuation)
