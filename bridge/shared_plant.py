@@ -22,7 +22,9 @@ import numpy as np
 from core.measurement import MeasurementStage
 from plant_fmu.plant import PlantError, PlantFmu, PlantState
 
-DEFAULT_WAIT_S = 2.0  # how long one bus's step waits for the other buses' (wall clock)
+# how long one bus's step waits for the other buses' (wall clock): a bus that fails says so at once,
+# this is for one that hangs, and long enough for a loaded machine (2 s failed a lockstep test at load 14)
+DEFAULT_WAIT_S = 10.0
 
 
 class SharedPlant:
