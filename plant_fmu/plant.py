@@ -2,9 +2,11 @@
 reset, then step(t, dt, tau) -> PlantState. The joint count, the signals' value references and
 units come from the FMU's model description (plant_fmu.signals has the convention).
 
-Loading and instantiation go through FMPy's FMU3Slave / FMU2Slave. The per-step calls use the
-ctypes functions FMPy has loaded, with argument buffers allocated once: FMPy's own set/get helpers
-build new ctypes arrays on every call, which would cost several times the FMU's own RK4 work."""
+Loading and instantiation go through FMPy's FMU3Slave / FMU2Slave. The per-step calls go to the
+FMU's set, doStep and get functions directly, with every argument a ctypes object built once (the
+times' c_double values are rewritten per step): FMPy's own helpers build new ctypes arrays on every
+call, and its functions' argtypes convert each argument again, together several times the cost of
+the FMU's own RK4 work."""
 
 from __future__ import annotations
 
@@ -79,6 +81,13 @@ def remove_stale_unzip_dirs() -> None:
             shutil.rmtree(folder, ignore_errors=True)
 
 
+def _raw_function(dll: ctypes.CDLL, name: str):
+    """The FMI function name of the FMU's library as a new ctypes object: no argtypes, a status back."""
+    function = dll[name]  # indexing, unlike attribute access, makes a new object each time
+    function.restype = ctypes.c_int
+    return function
+
+
 class PlantFmu:
     """One FMU instance, reused through reset. Use as a context manager or call close()."""
 
@@ -118,11 +127,12 @@ class PlantFmu:
             prefix, set_real, get_real = "fmi2", "fmi2SetReal", "fmi2GetReal"
             self._set_parameter_real = self._fmu.setReal
 
-        functions = self._fmu._functions
-        self._c_set = functions[set_real]
-        self._c_get = functions[get_real]
-        self._c_do_step = functions[f"{prefix}DoStep"]
-        self._instance = self._fmu.component
+        # fresh function objects (FMPy's keep their argtypes): called with ctypes objects only, which
+        # ctypes passes as they are, where argtypes would convert each argument on every call
+        self._c_set = _raw_function(self._fmu.dll, set_real)
+        self._c_get = _raw_function(self._fmu.dll, get_real)
+        self._c_do_step = _raw_function(self._fmu.dll, f"{prefix}DoStep")
+        self._instance = ctypes.c_void_p(self._fmu.component)
         inputs, outputs = self.signals.inputs, self.signals.outputs
         self._n_in = sum(signal.size for signal in inputs)
         self._n_out = sum(signal.size for signal in outputs)
@@ -135,20 +145,25 @@ class PlantFmu:
         self._out_values = (ctypes.c_double * self._n_out)()
         self._out = np.ctypeslib.as_array(self._out_values)
         n = self.n_joints
-        self._slices = tuple(slice(k * n, (k + 1) * n) for k in range(4))  # q, qdot, qddot, tau_d in _out
-        self._extra_slots = tuple((name, 4 * self.n_joints + k) for k, name in enumerate(self.signals.extras))
+        self._rows = tuple(self._out[k * n:(k + 1) * n] for k in range(4))  # q, qdot, qddot, tau_d: views of _out
+        self._extra_slots = tuple((name, 4 * n + k) for k, name in enumerate(self.signals.extras))
         self._ext_applied = False  # nonzero external torques are in the input buffer
         self._flags = [ctypes.c_bool() for _ in range(3)]
         self._last_time = ctypes.c_double()
+        self._t_value, self._dt_value = ctypes.c_double(), ctypes.c_double()  # doStep's times, set per step
         # the per-step calls' arguments, fixed: FMI 3 adds the value counts and doStep's out-arguments
-        set_args = [self._instance, self._in_vr, len(in_refs), self._in_values]
-        get_args = [self._instance, self._out_vr, len(out_refs), self._out_values]
-        self._step_tail: tuple = ()
+        size = ctypes.c_size_t
+        set_args = [self._instance, self._in_vr, size(len(in_refs)), self._in_values]
+        get_args = [self._instance, self._out_vr, size(len(out_refs)), self._out_values]
+        step_args = [self._instance, self._t_value, self._dt_value]
         if self.fmi_version == 3:
-            set_args.append(self._n_in)
-            get_args.append(self._n_out)
-            self._step_tail = tuple(ctypes.byref(f) for f in self._flags) + (ctypes.byref(self._last_time),)
-        self._set_args, self._get_args = tuple(set_args), tuple(get_args)
+            set_args.append(size(self._n_in))
+            get_args.append(size(self._n_out))
+            step_args += [ctypes.c_bool(False)] + [ctypes.byref(f) for f in self._flags]
+            step_args.append(ctypes.byref(self._last_time))
+        else:
+            step_args.append(ctypes.c_int(0))  # noSetFMUStatePriorToCurrentPoint: fmi2False (an int)
+        self._set_args, self._get_args, self._step_args = tuple(set_args), tuple(get_args), tuple(step_args)
         self._fresh = True  # instantiated and never initialized: reset() need not fmiReset first
 
     # --- logging -----------------------------------------------------------------------------
@@ -195,9 +210,10 @@ class PlantFmu:
         return self.signals.units
 
     def _state(self, t: float) -> PlantState:
-        y = self._out.copy()
-        q, qdot, qddot, tau_d = self._slices
-        return PlantState(t, y[q], y[qdot], y[qddot], y[tau_d], {name: float(y[k]) for name, k in self._extra_slots})
+        q, qdot, qddot, tau_d = self._rows
+        values = self._out_values  # indexing the ctypes array gives floats, no numpy scalars
+        return PlantState(t, q.copy(), qdot.copy(), qddot.copy(), tau_d.copy(),
+                          {name: values[k] for name, k in self._extra_slots})
 
     # --- parameters --------------------------------------------------------------------------
     @property
@@ -286,7 +302,8 @@ class PlantFmu:
         status = self._c_set(*self._set_args)
         if status:
             self._check(status, f"setting the torques at t = {t} s", warnings)
-        status = self._c_do_step(self._instance, t, dt, False, *self._step_tail)
+        self._t_value.value, self._dt_value.value = t, dt
+        status = self._c_do_step(*self._step_args)
         if status:
             self._check(status, f"step from t = {t} s failed", warnings)
         status = self._c_get(*self._get_args)
