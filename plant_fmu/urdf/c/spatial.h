@@ -1,6 +1,7 @@
 /* Spatial vector algebra (Featherstone, Rigid Body Dynamics Algorithms, 2008, ch. 2) for the
  * articulated-body algorithm: 6-vectors [angular; linear], Plücker transforms given as (E, r), E the
- * rotation from parent to child coordinates and r the child's origin in parent coordinates. */
+ * rotation from parent to child coordinates and r the child's origin in parent coordinates. 3x3
+ * matrices are row-major double[9], 6x6 ones row-major double[36]. */
 #ifndef SPATIAL_H
 #define SPATIAL_H
 
@@ -16,6 +17,18 @@ static inline void mat3_vec(const double E[9], const double v[3], double out[3])
 
 static inline void mat3t_vec(const double E[9], const double v[3], double out[3]) {
     for (int i = 0; i < 3; i++) out[i] = E[i] * v[0] + E[3 + i] * v[1] + E[6 + i] * v[2];
+}
+
+/* out = A B for 3x3 A, B */
+static inline void mat3_mul(const double A[9], const double B[9], double out[9]) {
+    for (int i = 0; i < 3; i++)
+        for (int k = 0; k < 3; k++) out[3 * i + k] = A[3 * i] * B[k] + A[3 * i + 1] * B[3 + k] + A[3 * i + 2] * B[6 + k];
+}
+
+/* out = A^T B for 3x3 A, B */
+static inline void mat3t_mul(const double A[9], const double B[9], double out[9]) {
+    for (int i = 0; i < 3; i++)
+        for (int k = 0; k < 3; k++) out[3 * i + k] = A[i] * B[k] + A[3 + i] * B[3 + k] + A[6 + i] * B[6 + k];
 }
 
 /* X m: a motion vector from parent to child coordinates: [E w; E (v - r x w)] */
@@ -36,15 +49,6 @@ static inline void force_to_parent(const double E[9], const double r[3], const d
     for (int i = 0; i < 3; i++) out[i] = n[i] + rxf[i];
 }
 
-/* v x m for motion vectors v, m */
-static inline void cross_motion(const double v[6], const double m[6], double out[6]) {
-    double a[3], b[3];
-    cross3(v, m, out);
-    cross3(v, m + 3, a);
-    cross3(v + 3, m, b);
-    for (int i = 0; i < 3; i++) out[3 + i] = a[i] + b[i];
-}
-
 /* v x* f for a motion vector v and a force vector f */
 static inline void cross_force(const double v[6], const double f[6], double out[6]) {
     double a[3], b[3];
@@ -54,42 +58,67 @@ static inline void cross_force(const double v[6], const double f[6], double out[
     cross3(v, f + 3, out + 3);
 }
 
-static inline void mat6_vec(const double M[36], const double v[6], double out[6]) {
-    for (int i = 0; i < 6; i++) {
-        double sum = 0.0;
-        for (int k = 0; k < 6; k++) sum += M[6 * i + k] * v[k];
-        out[i] = sum;
-    }
+/* M v for a symmetric 6x6 M, as the sum of M's rows weighted by v: six independent sums that the
+ * compiler can run side by side (a row-times-vector loop is one chain of dependent additions) */
+static inline void sym6_vec(const double M[36], const double v[6], double out[6]) {
+    for (int i = 0; i < 6; i++) out[i] = M[i] * v[0];
+    for (int k = 1; k < 6; k++)
+        for (int i = 0; i < 6; i++) out[i] += M[6 * k + i] * v[k];
 }
 
-/* parent += X^T I X, I a 6x6 (articulated) inertia in child coordinates, X = [E 0; -E [r]x E] */
-static inline void add_inertia_to_parent(const double E[9], const double r[3], const double I[36],
-                                         double parent[36]) {
-    double X[36] = {0}, IX[36];
+/* out = E^T S E for a symmetric 3x3 S: symmetric, its upper triangle computed */
+static inline void rotate_symmetric(const double E[9], const double S[9], double out[9]) {
+    double T[9];
+    mat3_mul(S, E, T);
+    for (int i = 0; i < 3; i++)
+        for (int k = i; k < 3; k++) out[3 * i + k] = out[3 * k + i] = E[i] * T[k] + E[3 + i] * T[3 + k] + E[6 + i] * T[6 + k];
+}
+
+/* out = base + X^T (I - U W^T) X for a symmetric 6x6 I - U W^T (an articulated inertia less the part the
+ * joint takes, U W^T = U U^T / D) in child coordinates, X = [E 0; -E [r]x E]. By 3x3 blocks of
+ * I - U W^T = [A B; B^T C]: with A' = E^T A E, B' = E^T B E, C' = E^T C E (rotated to the parent's
+ * axes), the shift to the parent's origin gives [A' + Y + Y^T - [r]x C' [r]x, B''; B''^T, C'] with
+ * Y = [r]x B'^T and B'' = B' + [r]x C'. */
+static inline void articulated_to_parent(const double E[9], const double r[3], const double I[36], const double U[6],
+                                         const double W[6], const double base[36], double out[36]) {
+    double A[9], B[9], C[9];
     for (int i = 0; i < 3; i++)
         for (int k = 0; k < 3; k++) {
-            X[6 * i + k] = E[3 * i + k];
-            X[6 * (i + 3) + k + 3] = E[3 * i + k];
+            A[3 * i + k] = I[6 * i + k] - U[i] * W[k];
+            B[3 * i + k] = I[6 * i + k + 3] - U[i] * W[k + 3];
+            C[3 * i + k] = I[6 * (i + 3) + k + 3] - U[i + 3] * W[k + 3];
         }
-    /* -E [r]x: column k of [r]x is r x e_k */
+    double Ar[9], Br[9], Cr[9], T[9];
+    rotate_symmetric(E, A, Ar);
+    rotate_symmetric(E, C, Cr);
+    mat3_mul(B, E, T);
+    mat3t_mul(E, T, Br);
+    /* [r]x M, column by column: ([r]x M)_ik = (r x M_k)_i for column M_k */
+    double rxC[9], Y[9], Bs[9];
     for (int k = 0; k < 3; k++) {
-        double e[3] = {0}, col[3], Ecol[3];
-        e[k] = 1.0;
-        cross3(r, e, col);
-        mat3_vec(E, col, Ecol);
-        for (int i = 0; i < 3; i++) X[6 * (i + 3) + k] = -Ecol[i];
-    }
-    for (int i = 0; i < 6; i++)
-        for (int k = 0; k < 6; k++) {
-            double sum = 0.0;
-            for (int m = 0; m < 6; m++) sum += I[6 * i + m] * X[6 * m + k];
-            IX[6 * i + k] = sum;
+        const double Ck[3] = {Cr[k], Cr[3 + k], Cr[6 + k]};
+        double a[3], b[3];
+        cross3(r, Ck, a);
+        cross3(r, &Br[3 * k], b); /* column k of B'^T is row k of B' */
+        for (int i = 0; i < 3; i++) {
+            rxC[3 * i + k] = a[i];
+            Y[3 * i + k] = b[i];
         }
-    for (int i = 0; i < 6; i++)
-        for (int k = 0; k < 6; k++) {
-            double sum = 0.0;
-            for (int m = 0; m < 6; m++) sum += X[6 * m + i] * IX[6 * m + k];
-            parent[6 * i + k] += sum;
+    }
+    for (int i = 0; i < 9; i++) Bs[i] = Br[i] + rxC[i];
+    /* ([r]x C' [r]x)_ik = row i of [r]x C' times column k of [r]x = -(r x row i of [r]x C')_k: symmetric */
+    double rCr[9];
+    for (int i = 0; i < 3; i++) {
+        double row[3];
+        cross3(r, &rxC[3 * i], row);
+        for (int k = 0; k < 3; k++) rCr[3 * i + k] = -row[k];
+    }
+    for (int i = 0; i < 3; i++)
+        for (int k = 0; k < 3; k++) {
+            out[6 * i + k] = base[6 * i + k] + (Ar[3 * i + k] + Y[3 * i + k] + Y[3 * k + i] - rCr[3 * i + k]);
+            out[6 * i + k + 3] = base[6 * i + k + 3] + Bs[3 * i + k];
+            out[6 * (i + 3) + k] = base[6 * (i + 3) + k] + Bs[3 * k + i];
+            out[6 * (i + 3) + k + 3] = base[6 * (i + 3) + k + 3] + Cr[3 * i + k];
         }
 }
 
