@@ -66,6 +66,11 @@ static inline void sym6_vec(const double M[36], const double v[6], double out[6]
         for (int i = 0; i < 6; i++) out[i] += M[6 * k + i] * v[k];
 }
 
+/* M c for a symmetric 6x6 M and a velocity product c = v x (e_k qd), whose entries 2 and 5 are zero */
+static inline void sym6_vec_c(const double M[36], const double c[6], double out[6]) {
+    for (int i = 0; i < 6; i++) out[i] = M[i] * c[0] + M[6 + i] * c[1] + M[18 + i] * c[3] + M[24 + i] * c[4];
+}
+
 /* out = E^T S E for a symmetric 3x3 S: symmetric, its upper triangle computed */
 static inline void rotate_symmetric(const double E[9], const double S[9], double out[9]) {
     double T[9];

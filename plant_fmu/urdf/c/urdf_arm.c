@@ -298,7 +298,7 @@ static void articulated_body(const ModelInstance *comp, const double q[], const 
         /* the articulated inertia less the joint's part, Ia = I - U U^T / D, passes on Ia c + U u / D */
         double W[6], Ic[6], pa[6], pa_parent[6];
         for (int i = 0; i < 6; i++) W[i] = U[j][i] * D_inv[j];
-        sym6_vec(I, c[j], Ic);
+        sym6_vec_c(I, c[j], Ic);
         double Wc = 0.0;
         for (int i = 0; i < 6; i++) Wc += W[i] * c[j][i];
         for (int i = 0; i < 6; i++) pa[i] = pA[j][i] + (Ic[i] - U[j][i] * Wc) + W[i] * u[j];
