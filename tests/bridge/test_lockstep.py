@@ -33,3 +33,54 @@ def test_a_receiver_answers_inside_send_and_queued_frames_are_copies():
     finally:
         for bus in (master, drive, listener):
             bus.shutdown()
+
+
+def test_a_queued_frame_is_the_frame_sent_in_every_field():
+    channel = uuid.uuid4().hex
+    sender, peer = LockstepBus(channel), LockstepBus(channel)
+    try:
+        for sent in (can.Message(arbitration_id=0x181, data=b"\x01\x02\x03", is_extended_id=False),
+                     can.Message(arbitration_id=0x1ABCDEF, data=bytearray(b"\x07"), is_extended_id=True),
+                     can.Message(arbitration_id=0x701, is_remote_frame=True, dlc=1, is_extended_id=False),
+                     can.Message(arbitration_id=0x123, data=bytes(12), is_fd=True, bitrate_switch=True,
+                                 error_state_indicator=True, is_extended_id=False)):
+            sender.send(sent)
+            got = peer.recv(0.0)
+            assert got is not sent and got.is_rx and got.channel == channel
+            assert got.equals(sent, timestamp_delta=None, check_channel=False, check_direction=False)
+            assert str(got)  # every slot is set (python-can's formatting reads them all)
+    finally:
+        sender.shutdown()
+        peer.shutdown()
+
+
+def test_routes_follow_the_channel_receivers_and_filters():
+    channel = uuid.uuid4().hex
+    sender, first = LockstepBus(channel), LockstepBus(channel)
+    frame = can.Message(arbitration_id=0x181, data=b"\x01", is_extended_id=False)
+    handled = []
+    try:
+        sender.send(frame)
+        late = LockstepBus(channel)  # opened after the sender's route was worked out
+        sender.send(frame)
+        assert [first.recv(0.0), first.recv(0.0), first.recv(0.0)].count(None) == 1
+        assert late.recv(0.0) is not None and late.recv(0.0) is None
+        first.set_receiver(handled.append, threading.Lock())
+        sender.send(frame)
+        assert len(handled) == 1 and first.recv(0.0) is None
+        first.set_receiver(None, None)  # back to queueing
+        sender.send(frame)
+        assert len(handled) == 1 and first.recv(0.0) is not None
+        while late.recv(0.0) is not None:
+            pass
+        late.shutdown()
+        sender.send(frame)  # no longer delivered to the bus shut down
+        assert late.recv(0.0) is None
+        first.set_filters([{"can_id": 0x200, "can_mask": 0x7FF, "extended": False}])
+        sender.send(frame)
+        sender.send(can.Message(arbitration_id=0x200, data=b"\x02", is_extended_id=False))
+        got = first.recv(0.1)
+        assert got.arbitration_id == 0x200 and first.recv(0.0) is None  # python-can's filter applied
+    finally:
+        for bus in (sender, first, late):
+            bus.shutdown()
