@@ -57,6 +57,7 @@ class Cia402Codec:
             if min(max_permille) < 1:
                 raise ValueError(f"torque limit {list(torque_limit_nm)} N m is below one per mille of rated torque")
         self.max_torque_permille = np.array(max_permille, dtype=np.int64)  # 0x6072 to configure
+        self._max_permille = [int(m) for m in max_permille]  # the same, as ints for the per-period clamp
 
     @property
     def torque_limit_nm(self) -> np.ndarray:
@@ -85,7 +86,7 @@ class Cia402Codec:
 
     def limit_torque(self, permille) -> tuple[list[int], list[bool]]:
         """The drive's clamp to max torque 0x6072: (limited per mille, which joints were clamped)."""
-        limited = [min(max(int(w), -int(m)), int(m)) for w, m in zip(permille, self.max_torque_permille)]
+        limited = [min(max(int(w), -m), m) for w, m in zip(permille, self._max_permille)]
         return limited, [a != int(b) for a, b in zip(limited, permille)]
 
     def torque_from_wire(self, permille) -> np.ndarray:

@@ -84,31 +84,36 @@ class CyclicExchange:
         self._send(self._sync_msgs[self._k % SYNC_COUNTER_OVERFLOW])
 
     def _collect_lockstep(self) -> None:
-        """Frames until every joint's TPDOs of this SYNC are in, within tpdo_timeout_ms (wall clock)."""
+        """Frames until every joint's TPDOs of this SYNC are in, within tpdo_timeout_ms (wall clock).
+        On the synchronous bus they are queued by the time the SYNC's send returns: the clock is read
+        once, and again only when the queue runs empty."""
         pending = set(self._expected)
-        timeout_s = self.config.timing.tpdo_timeout_ms / 1e3
-        deadline = time.monotonic() + timeout_s
-        recv, table, values = self.bus.recv, self._tpdo_table, self._last_values
+        deadline = time.monotonic() + self.config.timing.tpdo_timeout_ms / 1e3
+        recv, table, values, count = self.bus.recv, self._tpdo_table, self._last_values, self.traffic.count_received
         while pending:
-            msg = recv(min(0.05, max(0.0, deadline - time.monotonic())))
+            msg = recv(0.0)
             if msg is None:
-                self._check_heartbeats(self._t())
-                if time.monotonic() >= deadline:
-                    raise SafeStop(self._missing_text(pending, f"within {timeout_s * 1e3:g} ms of SYNC"))
-                continue
-            self.traffic.count_received(msg.dlc)
+                msg = recv(min(0.05, max(0.0, deadline - time.monotonic())))
+                if msg is None:
+                    self._check_heartbeats(self._t())
+                    if time.monotonic() >= deadline:
+                        timeout_ms = self.config.timing.tpdo_timeout_ms
+                        raise SafeStop(self._missing_text(pending, f"within {timeout_ms:g} ms of SYNC"))
+                    continue
+            count(msg.dlc)
             cob = msg.arbitration_id
             entry = table.get(cob)
-            if entry is None or is_unsupported(msg):
+            if entry is None or msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd:
                 self._other(msg)
                 self._check_heartbeats(self._t())  # heartbeats keep coming while TPDOs may not
                 continue
-            if msg.dlc != entry[1].length:
+            layout = entry[1]
+            if msg.dlc != layout.length:
                 self.wire.wrong_length += 1
                 continue
             if cob not in pending:
                 self._extra_tpdo(cob, "twice in one period")
-            values[cob] = entry[1].unpack(msg.data)
+            values[cob] = layout.unpack(msg.data)
             pending.discard(cob)
             if not pending:
                 self.times.tpdos_in.append(msg.timestamp)

@@ -21,10 +21,12 @@ sends the error-reset EMCY 0x0000 and clears the error register 0x1001."""
 
 from __future__ import annotations
 
+import functools
 import logging
 import struct
 import time
 from collections import deque
+from collections.abc import Callable
 
 import can
 import canopen
@@ -41,7 +43,7 @@ from bridge.cia402.drive_report import DriveFault, DriveReport
 from bridge.cia402.pdo import PdoLayout
 from bridge.cia402.profile import DriveStateMachine, State
 from bridge.timing import Mode
-from bridge.wire import SentFrames, is_unsupported
+from bridge.wire import SentFrames
 from plant_fmu.plant import PlantFmu, PlantState
 from core.hardware import plant_diagnostics, plant_events
 from core.measurement import MeasurementStage
@@ -59,7 +61,8 @@ class _Joint:
         self.node = node
         self.machine = DriveStateMachine()
         self.operational = False  # NMT OPERATIONAL, its PDO maps read
-        self.tpdos: list[tuple[PdoLayout, tuple, can.Message, deque]] = []  # layout, sources, frame, sent
+        # per TPDO: pack, the values of its objects from the process data, its frame, its payloads sent
+        self.tpdos: list[tuple[Callable, Callable, can.Message, deque]] = []
         self.rpdo: PdoLayout | None = None
         self.rpdo_controlword = self.rpdo_target = 0  # positions in the RPDO
         self.immediate = True  # actuation timing, from the RPDO transmission type
@@ -120,7 +123,7 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
         self._applied = [0] * n  # per mille, acting over the current period
         self._wire_state = ([0] * n, [0] * n)  # (counts, velocity units) last sampled
         self._last_sync = time.monotonic()
-        self._max_torque = self.codec.max_torque_permille.copy()
+        self._max_torque = [int(m) for m in self.codec.max_torque_permille]  # 0x6072 per joint, as configured
         self._plant_failed: str | None = None
         self._handlers: dict[int, callable] = {}
         self._own_ids: frozenset[int] = frozenset()
@@ -171,7 +174,7 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
         """One frame (from poll(), or from a synchronous bus in the sender's thread), counted once."""
         self.report.frames += 1
         try:
-            if is_unsupported(msg):
+            if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd:  # wire.is_unsupported
                 self.report.wire.unsupported_frame += 1
                 return
             handler = self._handlers.get(msg.arbitration_id)
@@ -200,9 +203,9 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
             handlers[cob_ids.SDO_RX_BASE + n] = self._on_sdo_request
             own.update((cob_ids.SDO_TX_BASE + n, cob_ids.HEARTBEAT_BASE + n, cob_ids.EMCY_BASE + n))
             own.update(base + n for base in cob_ids.TPDO_BASE.values())
-            own.update(layout.cob_id for layout, _, _, _ in jt.tpdos)
+            own.update(msg.arbitration_id for _, _, msg, _ in jt.tpdos)
             if jt.rpdo is not None and jt.operational:
-                handlers[jt.rpdo.cob_id] = lambda msg, jt=jt: self._on_rpdo(jt, msg)
+                handlers[jt.rpdo.cob_id] = functools.partial(self._on_rpdo, jt)
             for number, base in cob_ids.RPDO_BASE.items():
                 if 0x1400 + number - 1 in jt.node.object_dictionary and not jt.operational:
                     handlers.setdefault(base + n, self._not_operational)  # CiA 301: no PDOs outside OPERATIONAL

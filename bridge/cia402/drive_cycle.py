@@ -33,7 +33,7 @@ class DriveCycle:
         if not jt.machine.torque_enabled:
             self._zero(jt)
             return
-        target, limit = values[jt.rpdo_target], int(self._max_torque[jt.index])
+        target, limit = values[jt.rpdo_target], self._max_torque[jt.index]
         clamped = min(max(target, -limit), limit)  # the codec's limit_torque, for one joint
         jt.limited = clamped != target
         if jt.limited:
@@ -108,9 +108,8 @@ class DriveCycle:
                 continue
             j = jt.index
             data = (counts[j], units[j], self._statusword(jt), self._applied[j])
-            for layout, sources, msg, sent in jt.tpdos:
-                msg.data = layout.pack(*[data[s] if s.__class__ is int else s[1] for s in sources])
-                msg.dlc = layout.length  # data as bytes: `virtual` deep-copies a bytearray slowly
+            for pack, values, msg, sent in jt.tpdos:
+                msg.data = pack(*values(data))  # bytes: `virtual` deep-copies a bytearray slowly
                 sent.append(msg.data)  # before the send: an echo cannot come back sooner
                 send(msg)
             self.report.tpdos_sent += len(jt.tpdos)

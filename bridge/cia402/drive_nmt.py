@@ -9,6 +9,8 @@ A part of VirtualDrives (bridge.cia402.drive): its state is the drives'."""
 from __future__ import annotations
 
 import logging
+import operator
+from collections.abc import Callable
 
 import can
 from canopen.nmt import COMMAND_TO_STATE, NMT_STATES
@@ -24,6 +26,17 @@ log = logging.getLogger("bridge.cia402.drive")
 _STATE_CODE = {name: code for code, name in NMT_STATES.items()}  # heartbeat byte by state
 # TPDO-mappable process data: position in the tuple the SYNC's TPDOs are packed from
 PROCESS_DATA = {cia402.POSITION_ACTUAL: 0, cia402.VELOCITY_ACTUAL: 1, cia402.STATUSWORD: 2, cia402.TORQUE_ACTUAL: 3}
+
+
+def _values_of(sources: tuple) -> Callable[[tuple], tuple]:
+    """The function giving a TPDO's values from the period's process data (PROCESS_DATA order), its
+    sources as _read_pdo_maps gives them: an index into the process data, or ("od", constant)."""
+    if all(source.__class__ is int for source in sources):
+        if len(sources) == 1:
+            (only,) = sources
+            return lambda data: (data[only],)
+        return operator.itemgetter(*sources)
+    return lambda data: [data[s] if s.__class__ is int else s[1] for s in sources]
 
 
 class DriveNmt:
@@ -80,8 +93,8 @@ class DriveNmt:
                 # constant read from the object dictionary now
                 sources = tuple(PROCESS_DATA.get(index, ("od", self._od_value(node, index, sub)))
                                 for index, sub in layout.objects)
-                jt.tpdos.append((layout, sources, can.Message(arbitration_id=m.cob_id, is_extended_id=False),
-                                 self.sent.queue(m.cob_id)))
+                frame = can.Message(arbitration_id=m.cob_id, is_extended_id=False, data=bytes(layout.length))
+                jt.tpdos.append((layout.pack, _values_of(sources), frame, self.sent.queue(m.cob_id)))
         jt.rpdo = None
         for m in node.rpdo.map.values():
             if not (m.enabled and m.map):

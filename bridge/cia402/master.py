@@ -28,7 +28,8 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import can
 import canopen
@@ -47,11 +48,21 @@ from bridge.cia402.pdo import PdoLayout, cycle_frame_lengths
 from bridge.cia402.plausibility import Plausibility
 from bridge.cia402.startup import Cia402Startup
 from bridge.cia402.watchdogs import Watchdogs
+from bridge.lockstep import LockstepBus
 from bridge.protocols import DriveSetupError, PlantSideViews
 from bridge.statistics import BusTraffic, bus_report
 from bridge.timing import MODES, CycleTimes, Mode, freeze_collector, period_us, release_collector
 from bridge.wire import WireCounters
 from core.hardware import JointSample, SafeStop, check_torque
+
+
+@contextmanager
+def _notifying(bus: can.BusABC, listener: can.Listener) -> Iterator[None]:
+    notifier = can.Notifier(bus, [listener], timeout=0.002)
+    try:
+        yield
+    finally:
+        notifier.stop(2.0)
 
 
 class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
@@ -136,7 +147,28 @@ class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
     def start(self, t0: float) -> None:
         self.stop()
         self._reset_run_state(t0)
-        notifier = can.Notifier(self.bus, [MessageListener(self.network)], timeout=0.02)
+        listener = MessageListener(self.network)
+        if isinstance(self.bus, LockstepBus):  # canopen gets the drives' answers inside the request's send
+            receiving = self.bus.listening(listener.on_message_received)
+        else:  # a Notifier thread, with a short poll: stopping it waits for one
+            receiving = _notifying(self.bus, listener)
+        with receiving:
+            self._start_up(t0)
+        self._build_tables()
+        self.kernel_filters = filter_to_ids(self.bus, self._wanted_ids)
+        self._stopped = False
+        self._started = True
+        self._cyclic_start = time.monotonic()
+        self._hb_reference = self._hb_checked = time.time()
+        if self.mode == "realtime":
+            # the first TPDOs get half a second (the SYNC task and the drives start up)
+            first = time.monotonic() + max(0.0, 0.5 - self.config.timing.tpdo_missing_periods * self.period_s)
+            self._tpdo_seen = dict.fromkeys(self._expected, first)
+            freeze_collector()
+            self._start_sync_task()
+
+    def _start_up(self, t0: float) -> None:
+        """Every drive found, configured, started and enabled over SDO and NMT (canopen receiving)."""
         try:
             deadline = time.monotonic() + self.startup_timeout_s
             for j, node in enumerate(self.nodes):
@@ -156,20 +188,6 @@ class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
             if isinstance(error, DriveSetupError):
                 raise
             raise DriveSetupError(f"bringing up the drives on {self.bus_name} failed: {error}") from None
-        finally:
-            notifier.stop(2.0)
-        self._build_tables()
-        self.kernel_filters = filter_to_ids(self.bus, self._wanted_ids)
-        self._stopped = False
-        self._started = True
-        self._cyclic_start = time.monotonic()
-        self._hb_reference = self._hb_checked = time.time()
-        if self.mode == "realtime":
-            # the first TPDOs get half a second (the SYNC task and the drives start up)
-            first = time.monotonic() + max(0.0, 0.5 - self.config.timing.tpdo_missing_periods * self.period_s)
-            self._tpdo_seen = dict.fromkeys(self._expected, first)
-            freeze_collector()
-            self._start_sync_task()
 
     def _build_tables(self) -> None:
         """The hot path's layouts, from the PDO maps canopen configured."""
@@ -185,10 +203,16 @@ class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
             self._pick.append(tuple(where[i] for i in (cia402.POSITION_ACTUAL, cia402.VELOCITY_ACTUAL,
                                                        cia402.STATUSWORD, cia402.TORQUE_ACTUAL)))
         self._rpdo_layouts = []
+        self._rpdo_frames = []  # per joint: (pack, the values with the controlword set, where the torque goes, frame)
         for j, node in enumerate(self.nodes):
             layout = PdoLayout(node.rpdo[1])
-            self._rpdo_layouts.append((layout, layout.position(cia402.CONTROLWORD), layout.position(cia402.TARGET_TORQUE)))
-            self._rpdo_msgs[j].arbitration_id = layout.cob_id
+            cw_at, tau_at = layout.position(cia402.CONTROLWORD), layout.position(cia402.TARGET_TORQUE)
+            self._rpdo_layouts.append((layout, cw_at, tau_at))
+            values = [0] * len(layout.objects)
+            values[cw_at] = cia402.CW_ENABLE_OPERATION
+            msg = self._rpdo_msgs[j]
+            msg.arbitration_id, msg.dlc = layout.cob_id, layout.length
+            self._rpdo_frames.append((layout.pack, values, tau_at, msg))
         self._heartbeat_ids = {cob_ids.HEARTBEAT_BASE + node.id for node in self.nodes}
         self._emcy_ids = {cob_ids.EMCY_BASE + node.id for node in self.nodes}
         self._own_ids = frozenset({cob_ids.NMT_ID, cob_ids.SYNC_ID} | {layout.cob_id for layout, _, _ in self._rpdo_layouts}
@@ -226,14 +250,11 @@ class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
         # the master's own clamp to max torque 0x6072 as it configured it (the scenario's limit within
         # the drive file's): no target over the limit goes on the wire, whatever a drive would do with it
         wire, clamped = self.codec.limit_torque(self.codec.torque_to_wire(values))
-        if any(clamped):
+        if True in clamped:
             self.clamped_commands += 1
-        for j, (layout, cw_at, tau_at) in enumerate(self._rpdo_layouts):
-            values = [0] * len(layout.objects)
-            values[cw_at], values[tau_at] = cia402.CW_ENABLE_OPERATION, wire[j]
-            msg = self._rpdo_msgs[j]
-            msg.data = layout.pack(*values)  # bytes: the virtual bus deep-copies bytearrays slowly
-            msg.dlc = layout.length
+        for (pack, values, tau_at, msg), target in zip(self._rpdo_frames, wire):
+            values[tau_at] = target  # the rest as built: controlword "enable operation"
+            msg.data = pack(*values)  # bytes: the virtual bus deep-copies bytearrays slowly
             self._send(msg)
         self.times.rpdos_out.append(time.time())
         # what the drives apply from these targets (bridge.cia402.drive): over this period, or from the next SYNC on
