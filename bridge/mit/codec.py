@@ -87,6 +87,9 @@ class MitCodec:
         limits = [min(j.t_max_nm, float(lim)) for j, lim in zip(joints, torque_limit_nm)] if len(torque_limit_nm) \
             else [j.t_max_nm for j in joints]
         self._t_bounds = [self._torque_bounds(j, limit) for j, limit in enumerate(limits)]
+        # uint_to_float's operands per joint: (direction, x_max - x_min, 2^bits - 1, x_min)
+        self._p_decode = [(d, hi - lo, float((1 << P_BITS) - 1), lo) for d, (lo, hi) in zip(self._d, self._p)]
+        self._v_decode = [(d, hi - lo, float((1 << V_BITS) - 1), lo) for d, (lo, hi) in zip(self._d, self._v)]
 
     def _torque_bounds(self, j: int, limit: float) -> tuple[int, int]:
         """The smallest and largest torque integers that decode within [-limit, limit]."""
@@ -126,9 +129,15 @@ class MitCodec:
         lo, hi = self._v[j]
         return self._d[j] * uint_to_float(i, lo, hi, V_BITS)
 
+    def positions_from_wire(self, positions) -> list[float]:
+        """position_from_wire of every joint (the same operations, the per-joint constants looked up once)."""
+        return [d * (i * span / top + lo) for i, (d, span, top, lo) in zip(positions, self._p_decode)]
+
+    def velocities_from_wire(self, velocities) -> list[float]:
+        return [d * (i * span / top + lo) for i, (d, span, top, lo) in zip(velocities, self._v_decode)]
+
     def state_from_wire(self, positions, velocities) -> tuple[np.ndarray, np.ndarray]:
-        return (np.array([self.position_from_wire(j, i) for j, i in enumerate(positions)]),
-                np.array([self.velocity_from_wire(j, i) for j, i in enumerate(velocities)]))
+        return np.array(self.positions_from_wire(positions)), np.array(self.velocities_from_wire(velocities))
 
     def quantize_state(self, q, qdot) -> tuple[np.ndarray, np.ndarray]:
         """What the master decodes from what the drives encode."""

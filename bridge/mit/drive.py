@@ -34,7 +34,7 @@ from bridge.mit.codec import (COMMAND_LENGTH, ENTER_MOTOR_MODE, EXIT_MOTOR_MODE,
                               unpack_command)
 from bridge.mit.config import MitConfig
 from bridge.timing import Mode, period_us
-from bridge.wire import SentFrames, WireCounters, is_unsupported
+from bridge.wire import SentFrames, WireCounters
 from core.hardware import plant_diagnostics, plant_events
 from core.measurement import MeasurementStage
 from plant_fmu.plant import PlantError, PlantFmu, PlantState
@@ -99,6 +99,9 @@ class VirtualDrives:
         self._released = self._entered = False
         self._reply = can.Message(arbitration_id=config.master_id, is_extended_id=False, data=bytes(6))
         self._sent = SentFrames(depth=2 * n)  # the replies of the last two periods: an echo, or forged
+        self._sent_replies = self._sent.queue(config.master_id)
+        self._directions = [j.direction for j in config.joints]
+        self._field_limits = [(j.p_max_rad, j.v_max_rad_s) for j in config.joints]
 
     # --- life cycle ------------------------------------------------------------------------------
     def boot(self) -> None:
@@ -124,7 +127,7 @@ class VirtualDrives:
 
     def handle(self, msg: can.Message) -> None:
         wire = self.report.wire
-        if is_unsupported(msg):
+        if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd:  # wire.is_unsupported
             wire.unsupported_frame += 1
             return
         j = self._index.get(msg.arbitration_id)
@@ -259,7 +262,7 @@ class VirtualDrives:
     def _sample(self) -> None:
         state = self._state
         q, qdot = self.measurement(self._k * self._dt, state.q, state.qdot)
-        d = [j.direction for j in self._joints]
+        d = self._directions
         self._measured = ([dj * x - z for dj, x, z in zip(d, np.asarray(q).tolist(), self._zero)],
                           [dj * x for dj, x in zip(d, np.asarray(qdot).tolist())])
         self._encode_state()
@@ -267,16 +270,15 @@ class VirtualDrives:
     def _encode_state(self) -> None:
         """The replies' position and velocity fields, from the drives' reading."""
         q, qdot = self._measured
-        self._fields = [(float_to_uint(x, -j.p_max_rad, j.p_max_rad, P_BITS),
-                         float_to_uint(v, -j.v_max_rad_s, j.v_max_rad_s, V_BITS))
-                        for x, v, j in zip(q, qdot, self._joints)]
+        self._fields = [(float_to_uint(x, -p_max, p_max, P_BITS), float_to_uint(v, -v_max, v_max, V_BITS))
+                        for x, v, (p_max, v_max) in zip(q, qdot, self._field_limits)]
 
     def _send_reply(self, j: int) -> None:
         p, v = self._fields[j]
         # bytes, not a bytearray: `virtual` deep-copies a bytearray slowly
         self._reply.data = pack_reply(self._joints[j].can_id, p, v, self._torque_field[j])
         self._reply.dlc = 6
-        self._sent.record(self.config.master_id, self._reply.data)
+        self._sent_replies.append(self._reply.data)  # SentFrames.record, the queue looked up once
         self.bus.send(self._reply)
         self.report.replies_sent += 1
 

@@ -79,6 +79,7 @@ class MitMaster(PlantSideViews):
             head = pack_command(p, v, kp, kd, 0)
             self._prefix.append((head[:6], head[6]))
         self._msgs = [can.Message(arbitration_id=j.can_id, is_extended_id=False, data=bytes(8)) for j in config.joints]
+        self._sent_commands = [self._sent.queue(j.can_id) for j in config.joints]
         self._reply_timeout_s = config.timing.reply_timeout_ms / 1e3
         self._slack = [config.plausibility.max_jump_rad + 2 * self.codec.position_step(j)
                        + period_s * self.codec.velocity_step(j) for j in range(n)]
@@ -183,9 +184,10 @@ class MitMaster(PlantSideViews):
         if self.mode == "lockstep":
             self.times.sync.append(time.time())
         self._sent_at = time.monotonic()
-        for (head, kd_low), msg, t in zip(self._prefix, self._msgs, wire):
-            msg.data = head + bytes((kd_low | (t >> 8), t & 0xFF))
-            self._send(msg)
+        for (head, kd_low), msg, sent, t in zip(self._prefix, self._msgs, self._sent_commands, wire):
+            msg.data = data = head + bytes((kd_low | (t >> 8), t & 0xFF))
+            sent.append(data)  # _send's record, the queue looked up once
+            self._send_recorded(msg)
         self.times.rpdos_out.append(time.time())
         self._wire_torque = wire
         self._k += 1
@@ -198,6 +200,9 @@ class MitMaster(PlantSideViews):
 
     def _send(self, msg: can.Message) -> None:
         self._sent.record(msg.arbitration_id, msg.data)  # before the send: an echo cannot come back sooner
+        self._send_recorded(msg)
+
+    def _send_recorded(self, msg: can.Message) -> None:
         try:
             self.bus.send(msg)
         except can.CanError as error:
@@ -206,15 +211,18 @@ class MitMaster(PlantSideViews):
 
     def _collect(self, pending: set[int], deadline: float) -> None:
         """Replies until every joint in pending has answered or the deadline (monotonic) passes."""
-        recv, index, master_id = self.bus.recv, self._index, self.config.master_id
+        recv, index, master_id, count = self.bus.recv, self._index, self.config.master_id, self.traffic.count
         while pending:
-            msg = recv(min(0.05, max(0.0, deadline - time.monotonic())))
+            msg = recv(0.0)  # in lockstep on the synchronous bus the replies are queued already
             if msg is None:
-                if time.monotonic() >= deadline:
-                    return
-                continue
-            self.traffic.count(msg.dlc)
-            if msg.arbitration_id != master_id or is_unsupported(msg):
+                msg = recv(min(0.05, max(0.0, deadline - time.monotonic())))
+                if msg is None:
+                    if time.monotonic() >= deadline:
+                        return
+                    continue
+            count(msg.dlc)
+            if msg.arbitration_id != master_id or msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame \
+                    or msg.is_fd:  # wire.is_unsupported
                 self._other(msg)
                 continue
             if msg.dlc != REPLY_LENGTH:
@@ -257,8 +265,7 @@ class MitMaster(PlantSideViews):
             if self._velocities[j] in (0, V_TOP):
                 raise SafeStop(f"t = {t:.6f} s: {self._who(j)} reports its velocity at the end of its field "
                                f"(+-{self.config.joints[j].v_max_rad_s:g} rad/s): out of range")
-        q = [codec.position_from_wire(j, i) for j, i in enumerate(self._positions)]
-        qdot = [codec.velocity_from_wire(j, i) for j, i in enumerate(self._velocities)]
+        q, qdot = codec.positions_from_wire(self._positions), codec.velocities_from_wire(self._velocities)
         if self._q is not None:
             dt = self.period_s
             for j in range(n):

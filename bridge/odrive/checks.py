@@ -41,16 +41,16 @@ class EstimateChecks:
     def _check_estimates(self, t: float, q: np.ndarray, qdot: np.ndarray) -> None:
         # plain floats: numpy's per-call cost on a handful of joints was most of this check's time
         qs, vs = q.tolist(), qdot.tolist()
-        for j, joint in enumerate(self.config.joints):
-            turns, turns_s = self._turns[j], self._turns_s[j]
-            if not (math.isfinite(turns) and math.isfinite(turns_s)):
+        isfinite = math.isfinite
+        for j, (joint, turns, turns_s, x, v) in enumerate(zip(self.config.joints, self._turns, self._turns_s, qs, vs)):
+            if not (isfinite(turns) and isfinite(turns_s)):
                 raise SafeStop(f"t = {t:.6f} s: {self._who(j)} sent a non-finite encoder estimate "
                                f"({turns!r} turns, {turns_s!r} turns/s)")
-            if abs(qs[j]) > joint.position_limit_rad:
-                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} estimate {qs[j]:.6g} rad is beyond its position "
+            if abs(x) > joint.position_limit_rad:
+                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} estimate {x:.6g} rad is beyond its position "
                                f"limit +-{joint.position_limit_rad:g} rad")
-            if abs(vs[j]) > joint.velocity_limit_rad_s:
-                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} estimate {vs[j]:.6g} rad/s is beyond its "
+            if abs(v) > joint.velocity_limit_rad_s:
+                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} estimate {v:.6g} rad/s is beyond its "
                                f"velocity limit +-{joint.velocity_limit_rad_s:g} rad/s")
         previous = self._previous
         if previous is not None:

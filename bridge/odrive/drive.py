@@ -30,6 +30,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections import deque
 from dataclasses import asdict, dataclass, field
 
 import can
@@ -84,6 +85,7 @@ class _Axis:
                                      data=bytes(8))
         self.estimates = can.Message(arbitration_id=cs.arbitration_id(node_id, cs.GET_ENCODER_ESTIMATES),
                                      is_extended_id=False, data=bytes(8))
+        self.sent_estimates: deque[bytes] = deque()  # the drives' SentFrames queue of that id
 
     @property
     def closed_loop(self) -> bool:
@@ -108,7 +110,11 @@ class VirtualDrives:
         self._handlers = {cs.arbitration_id(a.node_id, cmd): (a, handler) for a in self.axes
                           for cmd, handler in handlers.items()}
         self._nodes = {a.node_id for a in self.axes}
+        self._heartbeat_ids = frozenset(a.heartbeat.arbitration_id for a in self.axes)
+        self._estimate_ids = frozenset(a.estimates.arbitration_id for a in self.axes)
         self._sent = SentFrames(depth=4)  # per id: to tell an echo of our frames from a forged one
+        for a in self.axes:
+            a.sent_estimates = self._sent.queue(a.estimates.arbitration_id)
         self._period_s = config.period_s
         self._watchdog_s = config.timing.watchdog_timeout_ms / 1e3
         self._heartbeat_s = config.timing.heartbeat_msg_rate_ms / 1e3
@@ -157,9 +163,9 @@ class VirtualDrives:
         return deadline
 
     def _is_own(self, msg: can.Message) -> bool:
-        node, cmd = cs.split_id(msg.arbitration_id)
-        return node in self._nodes and not msg.is_remote_frame and (
-            cmd == cs.HEARTBEAT or (cmd == cs.GET_ENCODER_ESTIMATES and msg.dlc == 8))
+        """A data frame on an id these axes send on: a heartbeat, or estimates (8 bytes: not a request)."""
+        cob = msg.arbitration_id
+        return not msg.is_remote_frame and (cob in self._heartbeat_ids or (cob in self._estimate_ids and msg.dlc == 8))
 
     def handle(self, msg: can.Message) -> None:
         """One frame (from poll(), or from a synchronous bus in the sender's thread)."""
@@ -256,8 +262,8 @@ class VirtualDrives:
         self._answered.add(axis.index)
         turns, turns_s = self._wire_state
         msg_out = axis.estimates
-        msg_out.data = cs.ENCODER_ESTIMATES_PAYLOAD.pack(turns[axis.index], turns_s[axis.index])
-        self._sent.record(msg_out.arbitration_id, msg_out.data)
+        msg_out.data = data = cs.ENCODER_ESTIMATES_PAYLOAD.pack(turns[axis.index], turns_s[axis.index])
+        axis.sent_estimates.append(data)  # SentFrames.record, the queue looked up once
         self.bus.send(msg_out)
         self.report.replies_sent += 1
 

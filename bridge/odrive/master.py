@@ -82,6 +82,7 @@ class OdriveMaster(PlantSideViews, EstimateChecks):
         self._estimate_index = {cs.arbitration_id(n, cs.GET_ENCODER_ESTIMATES): j for j, n in enumerate(nodes)}
         self._heartbeat_index = {cs.arbitration_id(n, cs.HEARTBEAT): j for j, n in enumerate(nodes)}
         self._sent = SentFrames()  # to tell an echo of our frames from a forged one
+        self._sent_torques = [self._sent.queue(msg.arbitration_id) for msg in self._torque_msgs]
         self._own_ids = frozenset(cs.arbitration_id(n, cmd) for n in nodes for cmd in (
             cs.SET_AXIS_STATE, cs.SET_CONTROLLER_MODE, cs.SET_INPUT_TORQUE, cs.CLEAR_ERRORS))
         self._nodes = set(nodes)
@@ -217,28 +218,30 @@ class OdriveMaster(PlantSideViews, EstimateChecks):
         """Every joint's Get_Encoder_Estimates reply within reply_timeout_ms (wall clock)."""
         pending = set(range(self.n_joints))
         deadline = time.monotonic() + self._reply_timeout_s
-        recv, index = self.bus.recv, self._estimate_index
+        recv, index, count, unpack = self.bus.recv, self._estimate_index, self.traffic.count, cs.ENCODER_ESTIMATES_PAYLOAD.unpack
         while pending:
-            msg = recv(max(0.0, min(0.05, deadline - time.monotonic())))
+            msg = recv(0.0)  # in lockstep on the synchronous bus the replies are queued already
             if msg is None:
-                if time.monotonic() >= deadline:
-                    missing = ", ".join(self._who(j) for j in sorted(pending))
-                    raise SafeStop(f"t = {self._t():.6f} s: no Get_Encoder_Estimates reply from {missing} within "
-                                   f"{self._reply_timeout_s * 1e3:g} ms of the request")
-                self._check_heartbeats(self._t())
-                continue
+                msg = recv(max(0.0, min(0.05, deadline - time.monotonic())))
+                if msg is None:
+                    if time.monotonic() >= deadline:
+                        missing = ", ".join(self._who(j) for j in sorted(pending))
+                        raise SafeStop(f"t = {self._t():.6f} s: no Get_Encoder_Estimates reply from {missing} "
+                                       f"within {self._reply_timeout_s * 1e3:g} ms of the request")
+                    self._check_heartbeats(self._t())
+                    continue
             j = index.get(msg.arbitration_id)
             if j is None or msg.is_remote_frame or msg.is_extended_id or msg.is_error_frame or msg.is_fd:
                 self._other(msg)
                 continue
-            self.traffic.count(msg.dlc)
+            count(msg.dlc)
             if msg.dlc != 8:
                 self.wire.wrong_length += 1
                 continue
             if j not in pending:
                 self.wire.malformed += 1  # a second reply in one period: not the drive's answer to this request
                 continue
-            self._turns[j], self._turns_s[j] = cs.ENCODER_ESTIMATES_PAYLOAD.unpack(msg.data)
+            self._turns[j], self._turns_s[j] = unpack(msg.data)
             pending.discard(j)
         self.times.tpdos_in.append(time.time())
 
@@ -286,9 +289,10 @@ class OdriveMaster(PlantSideViews, EstimateChecks):
         wire, clamped = self.codec.limit_torque(self.codec.torque_to_wire(values))
         self.clamped_commands += any(clamped)
         pack = cs.SET_INPUT_TORQUE_PAYLOAD.pack
-        for msg, value in zip(self._torque_msgs, wire):
-            msg.data = pack(value)
-            self._send(msg)
+        for msg, sent, value in zip(self._torque_msgs, self._sent_torques, wire):
+            msg.data = data = pack(value)
+            sent.append(data)  # _send's record, the queue looked up once
+            self._send_recorded(msg)
         self._applied_wire = wire
         self.times.rpdos_out.append(time.time())
         self._k += 1
@@ -300,6 +304,9 @@ class OdriveMaster(PlantSideViews, EstimateChecks):
 
     def _send(self, msg: can.Message) -> None:
         self._sent.record(msg.arbitration_id, msg.data)  # before the send: an echo cannot come back sooner
+        self._send_recorded(msg)
+
+    def _send_recorded(self, msg: can.Message) -> None:
         try:
             self.bus.send(msg)
         except can.CanError as error:
