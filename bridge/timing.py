@@ -32,12 +32,15 @@ def period_us(period_s: float) -> int:
     return us
 
 
-def freeze_collector() -> None:
+def freeze_collector(collect: bool = True) -> None:
     """Before a real-time section: what exists now (the imported project, the set-up) is moved out of
     the garbage collector's reach (gc.freeze), so a full collection during the cyclic exchange scans
     only what the run allocates. Unfrozen, one full collection of the loaded project took 14 ms on a
-    quiet machine: fourteen 1 ms periods with no SYNC served."""
-    gc.collect()
+    quiet machine: fourteen 1 ms periods with no SYNC served. collect False (lockstep, where the
+    run's time counts, not its pauses): no collection first either; the garbage of the set-up waits
+    for release_collector."""
+    if collect:
+        gc.collect()
     gc.freeze()
 
 

@@ -166,6 +166,8 @@ class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
             self._tpdo_seen = dict.fromkeys(self._expected, first)
             freeze_collector()
             self._start_sync_task()
+        else:  # the set-up's objects (canopen's object dictionaries) kept out of the run's collections
+            freeze_collector(collect=False)
 
     def _start_up(self, t0: float) -> None:
         """Every drive found, configured, started and enabled over SDO and NMT (canopen receiving)."""
@@ -305,7 +307,7 @@ class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
         if self._sync_task is not None:
             self._sync_task.stop()
             self._sync_task = None
-            release_collector()
+        release_collector()
 
     def close(self) -> None:
         """stop(), then NMT stop to the drives: the session is over."""

@@ -143,8 +143,7 @@ class MitMaster(PlantSideViews):
         self.times, self.traffic = CycleTimes(self.period_s), BusTraffic()  # the cyclic exchange's alone
         self._stopped = False
         self._cyclic_start = time.monotonic()
-        if self.mode == "realtime":
-            freeze_collector()
+        freeze_collector(collect=self.mode == "realtime")  # lockstep: no pause now, none in the run
         self._tick0 = time.time()
 
     def _special(self, j: int, data: bytes) -> can.Message:
@@ -293,8 +292,7 @@ class MitMaster(PlantSideViews):
             return
         self._stopped = True
         self._exit_all()
-        if self.mode == "realtime":
-            release_collector()
+        release_collector()
 
     def close(self) -> None:
         self.stop()

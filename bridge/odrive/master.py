@@ -134,8 +134,8 @@ class OdriveMaster(PlantSideViews, EstimateChecks):
             raise DriveSetupError(f"bringing up the drives on {self.bus_name} failed: {error}") from None
         self._stopped = False
         self._started = True
-        if self.mode == "realtime":
-            freeze_collector()  # before the clock starts: a full collection takes tens of ms
+        # before the clock starts: a full collection takes tens of ms (lockstep: no pause now, none in the run)
+        freeze_collector(collect=self.mode == "realtime")
         self._cyclic_start = self._due = time.monotonic()  # real time: when the next period's requests are due
 
     def _closed_loop(self, j: int) -> bool:
@@ -331,8 +331,7 @@ class OdriveMaster(PlantSideViews, EstimateChecks):
             return
         self._stopped = True
         self._send_safe()
-        if self.mode == "realtime":
-            release_collector()
+        release_collector()
 
     def close(self) -> None:
         self.stop()

@@ -3,12 +3,19 @@ thread; the other buses of the channel queue a copy, as `virtual` does."""
 
 from __future__ import annotations
 
+import gc
 import threading
 import uuid
+from pathlib import Path
 
 import can
+import pytest
 
+from bridge.inprocess import InProcessBus
 from bridge.lockstep import LockstepBus
+from tests.bridge.conftest import run
+
+DRIVES = Path(__file__).resolve().parents[2] / "bridge" / "drives"
 
 
 def test_a_receiver_answers_inside_send_and_queued_frames_are_copies():
@@ -84,3 +91,22 @@ def test_routes_follow_the_channel_receivers_and_filters():
     finally:
         for bus in (sender, first, late):
             bus.shutdown()
+
+
+@pytest.mark.parametrize("drive_file", ["virtual_two_link.toml", "mit_two_link.toml", "odrive_two_link.toml"])
+def test_a_lockstep_run_keeps_the_set_up_out_of_the_collector(paper, drive_file):
+    """A full collection scans every object of the process, the bus set-up's (canopen's object
+    dictionaries) too: one landing in a lockstep run cost it tens of ms. The master freezes them
+    at start (without collecting first: no pause) and releases them at stop."""
+    scenario = paper.with_duration(0.02)
+    frozen = []
+
+    def count(k):  # once: gc.get_freeze_count() walks the frozen objects
+        if k == 5:
+            frozen.append(gc.get_freeze_count())
+
+    with InProcessBus(scenario, DRIVES / drive_file) as setup:
+        result = run(scenario, setup.master, on_step=count)
+    assert result.safe_stop is None, result.safe_stop
+    assert frozen[0] > 10_000  # the modules, functions and set-up of the whole process
+    assert gc.get_freeze_count() == 0
