@@ -209,8 +209,10 @@ class VirtualDrives:
         self._commands[j] = data  # decoded when the period is complete
         self._last_command[j] = time.monotonic()
         self.report.commands_taken += 1
-        if all(c is not None or not m for c, m in zip(self._commands, self.motor)):
-            self._advance()
+        for c, m in zip(self._commands, self.motor):
+            if c is None and m:
+                return  # a joint in motor mode has not commanded this period yet
+        self._advance()
 
     def _torque(self, j: int, data: bytes) -> tuple[float, int, bool]:
         """The command's torque (N m, drive coordinates): tau_ff, plus the impedance when kp or kd is

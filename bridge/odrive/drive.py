@@ -228,7 +228,8 @@ class VirtualDrives:
         axis.torque_mode = True
 
     def _on_input_torque(self, axis: _Axis, msg: can.Message) -> None:
-        if not self._length_ok(msg, 8):
+        if msg.dlc != 8:  # _length_ok, inline: once per joint and period
+            self.report.wire.wrong_length += 1
             return
         value = cs.SET_INPUT_TORQUE_PAYLOAD.unpack(msg.data)[0]
         self.report.torques_taken += 1
