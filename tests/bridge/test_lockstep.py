@@ -110,3 +110,42 @@ def test_a_lockstep_run_keeps_the_set_up_out_of_the_collector(paper, drive_file)
     assert result.safe_stop is None, result.safe_stop
     assert frozen[0] > 10_000  # the modules, functions and set-up of the whole process
     assert gc.get_freeze_count() == 0
+
+
+def test_listening_hands_frames_over_in_the_senders_thread_in_order_then_queues_again():
+    channel = uuid.uuid4().hex
+    sender, bus = LockstepBus(channel), LockstepBus(channel)
+    seen = []
+    try:
+        sender.send(can.Message(arbitration_id=0x701, data=b"\x00", is_extended_id=False))  # queued before
+        with bus.listening(lambda msg: seen.append((msg.arbitration_id, bytes(msg.data), threading.current_thread()))):
+            assert seen == [(0x701, b"\x00", threading.current_thread())]  # what was queued, first
+            payload = bytearray(b"\x05")
+            sender.send(can.Message(arbitration_id=0x581, data=payload, is_extended_id=False))
+            payload[0] = 0xFF  # the sender reuses its buffer: the listener got a copy
+            worker = threading.Thread(target=sender.send,
+                                      args=(can.Message(arbitration_id=0x702, data=b"\x7f", is_extended_id=False),))
+            worker.start()
+            worker.join()
+            assert bus.recv(0.0) is None  # nothing queued while listening
+        assert [(cob, data) for cob, data, _ in seen] == [(0x701, b"\x00"), (0x581, b"\x05"), (0x702, b"\x7f")]
+        assert seen[2][2] is worker  # in the sender's thread: no hand-over
+        sender.send(can.Message(arbitration_id=0x182, data=b"\x01", is_extended_id=False))
+        assert len(seen) == 3 and bus.recv(0.0).arbitration_id == 0x182  # queued again after the block
+    finally:
+        sender.shutdown()
+        bus.shutdown()
+
+
+def test_cia402_start_up_on_the_lockstep_bus_needs_no_notifier_thread(paper, config, monkeypatch):
+    """canopen gets the drives' SDO answers inside the request's send: no thread hand-over per answer."""
+    import bridge.cia402.master
+
+    def no_notifier(*args, **kwargs):
+        raise AssertionError("a can.Notifier on the lockstep bus")
+
+    monkeypatch.setattr(bridge.cia402.master.can, "Notifier", no_notifier)
+    scenario = paper.with_duration(0.01)
+    with InProcessBus(scenario, config) as setup:
+        result = run(scenario, setup.master)
+    assert result.safe_stop is None and result.trace.length == scenario.n_steps
