@@ -53,4 +53,4 @@ def test_a_run_reports_the_load_it_put_on_the_bus(config, paper):
     # 7 frames per period, plus the drives' heartbeats (2 x 10/s of wall clock, a few here)
     assert measured["per"] == "simulated second"
     assert 7000 <= measured["frames_per_s"] < 7000 * 1.02
-    assert 71.5 <= measured["percent_worst_case"] < 73
+    assert 71.5 - 1e-9 <= measured["percent_worst_case"] < 73  # 715 bits a period at least (float sums)
