@@ -1,6 +1,7 @@
-"""Build the TwoLinkArm FMU (FMI 3.0 or 2.0 co-simulation) from the C sources with FMPy's CMake
-build support, and rebuild it only when what goes into it has changed. compile_fmu and
-archive_matches do the same for any FMU's files (plant_fmu.urdf builds its FMUs with them)."""
+"""Build the TwoLinkArm FMU (FMI 3.0 co-simulation and model exchange, or 2.0 co-simulation) from the
+C sources with FMPy's CMake build support, and rebuild it only when what goes into it has changed.
+compile_fmu and archive_matches do the same for any FMU's files (plant_fmu.urdf builds its FMUs with
+them)."""
 
 from __future__ import annotations
 

@@ -67,6 +67,11 @@ def _variable_attrs(v: Variable) -> str:
                   initial="calculated" if v.causality == "output" else None)
 
 
+def _bounds(v: Variable) -> dict[str, str | None]:
+    """min and max of a Float64 (FMI 3) or Real (FMI 2): the C setter refuses values outside them."""
+    return dict(min=None if v.min is None else repr(v.min), max=None if v.max is None else repr(v.max))
+
+
 def _start(v: Variable) -> str | None:
     if v.causality not in ("parameter", "input"):
         return None
@@ -78,13 +83,19 @@ def _start(v: Variable) -> str | None:
 # Outputs of the state (q, qdot) and of time alone (tau_d, m2_actual) have no direct feedthrough from
 # the inputs; the accelerations do (dependencies left unstated: "depends on all").
 _NO_FEEDTHROUGH = {"q1", "q2", "qdot1", "qdot2", "tau_d1", "tau_d2", "m2_actual"}
+# model exchange: the continuous states are q1, q2, qdot1, qdot2 (two_link_arm.c's order), and their
+# derivatives these outputs, in that order
+_DERIVATIVE_OF = {"qdot1": "q1", "qdot2": "q2", "qddot1": "qdot1", "qddot2": "qdot2"}
 
 
 def fmi3_model_description(token: str) -> str:
     variables = read_variables()
+    vr = {v.name: v.value_reference for v in variables}
     rows = []
     for v in variables:
-        attrs = _variable_attrs(v) + " " + _attrs(start=_start(v), unit=v.unit or None)
+        derivative = vr[_DERIVATIVE_OF[v.name]] if v.name in _DERIVATIVE_OF else None
+        attrs = _variable_attrs(v) + " " + _attrs(start=_start(v), **_bounds(v), unit=v.unit or None,
+                                                  derivative=derivative)
         rows.append(f"    <{v.type} {attrs}/>")
     outputs = [v for v in variables if v.causality == "output"]
     structure = [
@@ -93,11 +104,14 @@ def fmi3_model_description(token: str) -> str:
         + "/>"
         for v in outputs
     ]
+    structure += [f'    <ContinuousStateDerivative valueReference="{vr[name]}"/>' for name in _DERIVATIVE_OF]
     structure += [f'    <InitialUnknown valueReference="{v.value_reference}"/>' for v in outputs]
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription {_attrs(fmiVersion="3.0", modelName=MODEL_IDENTIFIER, description=DESCRIPTION,
                              generationTool=GENERATION_TOOL, instantiationToken=token,
                              variableNamingConvention="flat")}>
+  <ModelExchange {_attrs(modelIdentifier=MODEL_IDENTIFIER, canGetAndSetFMUState="true",
+                         canSerializeFMUState="true")}/>
   <CoSimulation {_attrs(modelIdentifier=MODEL_IDENTIFIER, canHandleVariableCommunicationStepSize="true",
                         canGetAndSetFMUState="true", canSerializeFMUState="true",
                         providesIntermediateUpdate="false", hasEventMode="false")}/>
@@ -135,7 +149,7 @@ def fmi2_model_description(token: str, source_files: list[str]) -> str:
     rows = []
     for v in variables:
         attrs = _variable_attrs(v)
-        type_attrs = _attrs(start=_start(v), unit=v.unit or None)
+        type_attrs = _attrs(start=_start(v), **_bounds(v), unit=v.unit or None)
         element = "Real" if v.type == "Float64" else "Boolean"
         rows.append(f"    <ScalarVariable {attrs}>\n      <{element} {type_attrs}/>\n    </ScalarVariable>")
     # FMI 2 refers to variables by their 1-based index in ModelVariables

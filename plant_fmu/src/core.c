@@ -9,9 +9,11 @@
 #include "model.h"
 
 const VariableInfo variable_info[N_VARIABLES] = {
-#define FLOAT64(name, causality, start, unit, description) {#name, TYPE_FLOAT64, CAUSALITY_##causality, start},
-#define BOOLEAN(name, causality, start, description) {#name, TYPE_BOOLEAN, CAUSALITY_##causality, start},
-#define UINT64(name, causality, start, description) {#name, TYPE_UINT64, CAUSALITY_##causality, start},
+#define FLOAT64(name, causality, start, min, max, unit, description) \
+    {#name, TYPE_FLOAT64, CAUSALITY_##causality, start, min, max},
+#define BOOLEAN(name, causality, start, description) {#name, TYPE_BOOLEAN, CAUSALITY_##causality, start, 0, 1},
+#define UINT64(name, causality, start, description) \
+    {#name, TYPE_UINT64, CAUSALITY_##causality, start, 0, UNBOUNDED},
 #include "variables.def"
 #undef FLOAT64
 #undef BOOLEAN
@@ -170,6 +172,13 @@ Status core_set(ModelInstance *comp, VariableType type, const unsigned int vr[],
         const char *problem = model_check(comp, (ValueReference)vr[i], in[i]);
         if (problem) {
             core_log(comp, STATUS_ERROR, "logStatusError", "%s %s, got %g", info->name, problem, in[i]);
+            return STATUS_ERROR;
+        }
+        /* the declared bounds hold for an importer that ignores modelDescription.xml's min and max */
+        if (in[i] < info->min || in[i] > info->max) {
+            const bool low = in[i] < info->min;
+            core_log(comp, STATUS_ERROR, "logStatusError", "%s must be %s %g (its declared %s), got %g", info->name,
+                     low ? ">=" : "<=", low ? info->min : info->max, low ? "min" : "max", in[i]);
             return STATUS_ERROR;
         }
     }

@@ -4,6 +4,7 @@
 #ifndef MODEL_H
 #define MODEL_H
 
+#include <math.h>
 #include <stdbool.h>
 #include <stddef.h>
 
@@ -12,9 +13,10 @@
 /* A communication step that would need more RK4 sub-steps than this (step size / max_step) is refused
  * with an error: it bounds the time one doStep can take (about 0.5 s on the development machine). */
 #define MAX_SUBSTEPS_PER_STEP 1000000.0
+#define UNBOUNDED HUGE_VAL /* a variable's min or max in variables.def that bounds nothing */
 
 typedef enum {
-#define FLOAT64(name, causality, start, unit, description) VR_##name,
+#define FLOAT64(name, causality, start, min, max, unit, description) VR_##name,
 #define BOOLEAN(name, causality, start, description) VR_##name,
 #define UINT64(name, causality, start, description) VR_##name,
 #include "variables.def"
@@ -35,6 +37,7 @@ typedef struct {
     VariableType type;
     Causality causality;
     double start;
+    double min, max; /* admissible values, as modelDescription.xml declares them */
 } VariableInfo;
 
 extern const VariableInfo variable_info[N_VARIABLES];

@@ -23,10 +23,11 @@ def _attrs(**values: object) -> str:
 
 
 def _unit(row: Row, arm: Arm, fmi_version: int) -> str:
-    """A row's unit; an FMI 3 array's only where all the arm's joints share it."""
+    """A row's unit; an FMI 3 array's, or a row of no one joint's, only where all the arm's joints share it."""
     if row.unit not in _JOINT_UNITS[False]:
         return row.unit
-    joints = arm.joints if fmi_version == 3 and row.array is not None else (arm.joints[row.joint - 1],)
+    whole_arm = row.joint is None or (fmi_version == 3 and row.array is not None)
+    joints = arm.joints if whole_arm else (arm.joints[row.joint - 1],)
     units = {_JOINT_UNITS[j.prismatic][row.unit] for j in joints}
     return units.pop() if len(units) == 1 else ""
 
@@ -56,6 +57,16 @@ def _start(row: Row, arm: Arm, fmi_version: int) -> str | None:
     if fmi_version == 3 and row.array is not None:
         return " ".join([repr(row.start)] * len(arm.joints))
     return repr(row.start)
+
+
+def _bounds(row: Row, arm: Arm) -> dict[str, str | None]:
+    """min and max of a Float64 row: its own (the C setter refuses values outside them), a joint's
+    start position also within the joint's URDF limits (urdf_arm.c refuses values outside those)."""
+    low, high = row.min, row.max
+    if row.name == f"q{row.joint}_start":
+        joint = arm.joints[row.joint - 1]
+        low, high = max(low, joint.lower), min(high, joint.upper)
+    return dict(min=None if low is None else repr(low), max=None if high is None else repr(high))
 
 
 def _name(row: Row, fmi_version: int) -> str:
@@ -98,8 +109,8 @@ def fmi3_model_description(arm: Arm, token: str) -> str:
     elements = []
     for row in rows:
         derivative = array_vr[_DERIVATIVE_OF[row.array]] if row.array in _DERIVATIVE_OF else None
-        attrs = _common_attrs(row, arm, 3) + " " + _attrs(start=_start(row, arm, 3), unit=_unit(row, arm, 3) or None,
-                                                          derivative=derivative)
+        attrs = _common_attrs(row, arm, 3) + " " + _attrs(start=_start(row, arm, 3), **_bounds(row, arm),
+                                                          unit=_unit(row, arm, 3) or None, derivative=derivative)
         if row.array is not None:
             elements.append(f'    <{row.type} {attrs}>\n      <Dimension valueReference="{n_joints.value_reference}"/>'
                             f"\n    </{row.type}>")
@@ -135,7 +146,8 @@ def fmi2_model_description(arm: Arm, token: str, source_files: list[str]) -> str
     elements = []
     for row in rows:
         element = "Real" if row.type == "Float64" else "Boolean"
-        type_attrs = _attrs(start=_start(row, arm, 2), unit=_unit(row, arm, 2) or None)
+        type_attrs = _attrs(start=_start(row, arm, 2), **_bounds(row, arm),
+                            unit=_unit(row, arm, 2) or None)
         elements.append(f"    <ScalarVariable {_common_attrs(row, arm, 2)}>\n      <{element} {type_attrs}/>\n"
                         "    </ScalarVariable>")
     index = {r.name: i for i, r in enumerate(rows, start=1)}  # FMI 2 refers to variables by 1-based index

@@ -8,8 +8,10 @@ value reference the one of its first element (the rest follow it inside the FMU)
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
+from ..variables import read_variables
 from .urdf_reader import MAX_JOINTS
 
 N_SINUSOIDS = 4
@@ -22,11 +24,13 @@ class Row:
     type: str  # Float64 | Boolean | UInt64
     causality: str  # independent | structuralParameter | parameter | input | output
     start: float
-    unit: str  # a unit, or for a per-joint row its kind: position, velocity, acceleration, effort
+    unit: str  # a unit, or its kind by joint type: position, velocity, acceleration, effort
     description: str
     joint: int | None = None  # 1-based, for a per-joint row
     array: str | None = None  # the FMI 3 array signal it is an element of
     array_description: str = ""  # that array's description
+    min: float | None = None  # admissible values (None: unbounded); a joint's position also its URDF limits
+    max: float | None = None
 
 
 def _per_joint(name: str, causality: str, start: float, unit: str, description: str, array: str | None = None):
@@ -43,7 +47,7 @@ def _rows() -> tuple[Row, ...]:
         ("g", "parameter", 9.81, "m/s2", "Gravitational acceleration, along world -z of the URDF", None, None, ""),
         ("max_step", "parameter", 1e-4, "s", "Largest internal RK4 step; each communication step is split into "
          "equal sub-steps no longer than this, at most 1e6 of them (a step needing more is refused)", None, None, ""),
-        ("friction_velocity", "parameter", 1e-3, "", "Velocity (rad/s, or m/s for a prismatic joint) of the "
+        ("friction_velocity", "parameter", 1e-3, "velocity", "Velocity (rad/s, or m/s for a prismatic joint) of the "
          "smoothed Coulomb friction: friction * tanh(qdot / friction_velocity)", None, None, ""),
         ("load_change", "parameter", 0.0, "", "Enable the payload change", None, None, ""),
         ("t_load", "parameter", 2.0, "s", "Time the payload is picked up; the integrator splits its step exactly "
@@ -73,8 +77,27 @@ def _rows() -> tuple[Row, ...]:
     specs += _per_joint("tau_d{j}", "output", 0.0, "effort", "Disturbance torque (force) applied to joint {j}", "tau_d")
     specs.append(("payload_mass_actual", "output", 0.0, "kg", "Payload mass in effect (changes at t_load)", None, None, ""))
     types = {"n_joints": "UInt64", "load_change": "Boolean"}
-    return tuple(Row(name, vr, types.get(name, "Float64"), causality, start, unit, description, joint, array, whole)
+    return tuple(Row(name, vr, types.get(name, "Float64"), causality, start, unit, description, joint, array, whole,
+                     *_bounds(name, causality, joint))
                  for vr, (name, causality, start, unit, description, joint, array, whole) in enumerate(specs))
+
+
+# bounds of the parameters the two-link FMU lacks; the others are the two-link FMU's (variables.def)
+# of the same name, joint j's as joint 1's there
+_OWN_BOUNDS = {"g": (0.0, 1e3),  # along world -z: urdf_arm.c takes no negative g
+               "friction_velocity": (1e-9, 1e3), "payload_mass": (0.0, 1e6),
+               **{f"payload_com_{axis}": (-1e6, 1e6) for axis in "xyz"}}
+
+
+def _bounds(name: str, causality: str, joint: int | None) -> tuple[float | None, float | None]:
+    if causality != "parameter" or name == "load_change":
+        return None, None
+    if name in _OWN_BOUNDS:
+        return _OWN_BOUNDS[name]
+    two_link = {v.name: v for v in read_variables()}
+    as_joint_1 = re.sub(rf"^(q|qdot|d){joint}(?=_)", r"\g<1>1", name) if joint else name
+    v = two_link[as_joint_1]  # a KeyError here: a new parameter needs its bounds
+    return v.min, v.max
 
 
 ROWS = _rows()
@@ -88,7 +111,9 @@ def variables_def() -> str:
     for row in ROWS:
         start = repr(row.start)
         if row.type == "Float64":
-            lines.append(f'FLOAT64({row.name}, {row.causality}, {start}, "", "")')
+            low = "-UNBOUNDED" if row.min is None else repr(row.min)
+            high = "UNBOUNDED" if row.max is None else repr(row.max)
+            lines.append(f'FLOAT64({row.name}, {row.causality}, {start}, {low}, {high}, "", "")')
         else:
             lines.append(f'{_MACRO[row.type]}({row.name}, {row.causality}, {int(row.start)}, "")')
     return "\n".join(lines) + "\n"

@@ -57,8 +57,10 @@ def test_a_plant_failure_in_the_direct_loop_is_a_safe_stop_with_the_trace_kept()
     assert [event.severity for event in result.events if "safe stop" in event.text] == ["error"]
 
 
-# FMU parameters by name that the FMU declares no bounds for (the scenario's own keys are bounded)
-@pytest.mark.parametrize("plant_line", ["g = 1e30", "l1 = 1e300"])
+# within the FMU's declared bounds, non-finite in the first step (before a drive's plausibility checks):
+# an arm of micrograms and micrometres without rotor inertia, and its link 2 so under 1e6 N m
+@pytest.mark.parametrize("plant_line", ["m1 = 1e-6\nm2 = 1e-6\nl1 = 1e-6\nl2 = 1e-6\nJ1 = 0.0\nJ2 = 0.0",
+                                        "m2 = 1e-6\nl2 = 1e-6\nJ2 = 0.0\nd2_offset = 1e6"])
 @pytest.mark.parametrize("bus", ["direct", "virtual"])
 def test_a_diverging_plant_safe_stops_with_its_trace_on_both_transports(tmp_path, bus, plant_line):
     scenario = tmp_path / "diverging.toml"

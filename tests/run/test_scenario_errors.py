@@ -38,9 +38,9 @@ def run_cli(capsys, tmp_path, scenario: Path, *extra: str):
     ('[controllers.sofntsm]\nk1 = 3.0\n', "controllers.sofntsm.k1", "expected an array"),
     ("[scenario]\ncontroller = \"lqr\"\n", "scenario.controller", "is not one of"),
     # physically inadmissible values (the FMU's parameters are the FMU's to check, when configured)
-    ("[plant]\nm2 = -1.5\n", "plant.m2", "must be > 0"),
+    ("[plant]\nm2 = -1.5\n", "plant.m2", "must be >= 1e-06 (the FMU's min), got -1.5"),
     ("[plant.load_change]\nm2 = 0.0\n", "plant.load_change.m2", "must be >= 1e-06, got 0.0"),
-    ("[plant]\nl2 = 0.0\n", "plant.l2", "l2 must be > 0"),
+    ("[plant]\nl2 = 0.0\n", "plant.l2", "must be >= 1e-06 (the FMU's min), got 0.0"),
     ("[plant]\nq0 = [0.2, nan]\n", "plant.q0[1]", "must be finite"),
     ("[plant]\nqdot0 = [0.0]\n", "plant.qdot0", "expected 2 values"),
     # gain matrices of the wrong size

@@ -8,10 +8,12 @@ import pytest
 from tests.study.studies import SCENARIOS, sofntsm, table_without_wall_time, write_study
 
 DIVERGING = """
+"plant.m2" = 1e-6
+
 [[axes]]
-key = "plant.g"
-values = [9.81, 1e30]
-"""  # g = 1e30 m/s^2 (the FMU declares no bound): the plant's state becomes non-finite in its first steps
+key = "plant.J2"
+values = [5.0, 0.0]
+"""  # [fixed] link 2 of 1 mg; without a rotor inertia (J2 = 0) the plant's state becomes non-finite in its first steps
 
 
 def test_a_failing_point_is_recorded_with_its_reason_and_the_others_run(tmp_path):
@@ -20,7 +22,7 @@ def test_a_failing_point_is_recorded_with_its_reason_and_the_others_run(tmp_path
     assert result.returncode == 0, result.stderr
     assert "2 runs (2 on local), 1 failed" in result.stdout
     rows = table_without_wall_time(tmp_path / "out").to_pylist()
-    assert [row["plant.g"] for row in rows] == [9.81, 1e30]
+    assert [row["plant.J2"] for row in rows] == [5.0, 0.0]
     assert rows[0]["error"] is None and rows[0]["safe_stop"] is None and rows[0]["iae_joint1"] > 0
     assert rows[1]["error"] is None and "non-finite" in rows[1]["safe_stop"]  # the plant's failure: a safe stop
     summary = (tmp_path / "out" / "summary.md").read_text()
@@ -40,7 +42,7 @@ def test_a_point_scenario_file_reruns_alone_with_the_same_metrics(tmp_path):
 
 @pytest.mark.parametrize("axis, names", [
     ('key = "plant.mass2"\nvalues = [1.0]', ("points/", "plant.mass2: unknown key")),
-    ('key = "plant.m2"\nvalues = [1.5, -1.0]', ("points/", "plant.m2: FMU parameter 'm2': m2 must be > 0")),
+    ('key = "plant.m2"\nvalues = [1.5, -1.0]', ("points/", "plant.m2: must be >= 1e-06 (the FMU's min), got -1.0")),
     ('key = "controllers.sofntsm.alpha"\nvalues = [3.0]', ("points/", "controllers.sofntsm.alpha: expected an array")),
     ('key = "plant.q0[2]"\nvalues = [1.0]', ("study.toml: axes[0].key:", "plant.q0 has 2 elements")),
     ('key = "plant..m2"\nvalues = [1.0]', ("study.toml: axes[0].key:", "not a dotted scenario key")),

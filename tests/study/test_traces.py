@@ -10,14 +10,16 @@ import pytest
 from tests.study.studies import sofntsm, table_without_wall_time, write_study
 
 AXES = """
+"plant.m2" = 1e-6
+
 [[axes]]
-key = "plant.g"
-values = [9.81, 1e8]
+key = "plant.J2"
+values = [5.0, 0.0]
 
 [[axes]]
 key = "plant.load_change.m2"
 values = [1.5, 3.0]
-"""  # 4 points; g = 1e8 m/s^2 diverges in its third period (a safe stop with a trace): points 1 and 3 fail
+"""  # 4 points ([fixed] link 2 of 1 mg); J2 = 0 diverges in its third period (a safe stop with a trace): 2 fail
 
 
 @pytest.fixture(scope="module")
