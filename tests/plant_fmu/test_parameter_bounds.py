@@ -41,7 +41,7 @@ def _schema_bounds(table, field: str) -> tuple[float, float]:
 
 def test_the_bounds_are_the_scenario_files_for_the_same_quantities(fmu3):
     expected = {name: _schema_bounds(schema.TwoLinkTable, name) for name in ("m1", "m2", "l1", "l2", "J1", "J2", "g")}
-    expected["m2_load"] = _schema_bounds(schema.LoadChangeTable, "m2")
+    expected["m2_load"] = _schema_bounds(schema.TwoLinkTable, "m2")  # a load change's values are the FMU's to bound: a mass
     expected["t_load"] = _schema_bounds(schema.LoadChangeTable, "t_s")
     for j in (1, 2):
         expected[f"q{j}_start"] = (-schema.ANGLE_LIMIT_RAD, schema.ANGLE_LIMIT_RAD)
