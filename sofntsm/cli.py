@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import signal
 import sys
 import threading
 from pathlib import Path
 
 from sofntsm.cli_common import (EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK,  # noqa: F401
-                                EXIT_SAFE_STOP, bad_input_errors, bus_argument, bus_modes, end_interrupted_process, fail,
-                                install_sigterm_handler, is_setup_failure)
+                                EXIT_SAFE_STOP, bad_input_errors, bus_argument, bus_modes, end_finished_process,
+                                end_interrupted_process, fail, imports_uncollected, install_sigterm_handler,
+                                is_setup_failure)
 
 RERUN_HELP = ("Rerun trace: an .rrd file, 'spawn' (a local viewer) or a viewer URL; 'none' for no trace "
               "(default: an .rrd in the output folder)")
@@ -148,19 +150,23 @@ def _handled(args: argparse.Namespace, **handler_kwargs) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    code = _main(sys.argv[1:] if argv is None else argv)
-    if argv is None and code == EXIT_INTERRUPTED:
-        end_interrupted_process()  # the process of a command line, not a caller's main([...])
+    own_process = argv is None  # the process of a command line, not a caller's main([...])
+    code = _main(sys.argv[1:] if own_process else argv, own_process)
+    if own_process:
+        if code == EXIT_INTERRUPTED:
+            end_interrupted_process()
+        end_finished_process(code)
     return code
 
 
-def _main(argv: list[str]) -> int:
+def _main(argv: list[str], own_process: bool = False) -> int:
     in_main_thread = threading.current_thread() is threading.main_thread()
     # first: SIGTERM while the parser imports the controllers (numpy) is an interruption too
     handler, previous = install_sigterm_handler(argv[0] if argv else "") if in_main_thread else (None, None)
     try:
         try:
-            args = build_parser().parse_args(argv)
+            with imports_uncollected() if own_process else contextlib.nullcontext():
+                args = build_parser().parse_args(argv)
         except KeyboardInterrupt:
             return fail(argv[0] if argv else "", "interrupted", EXIT_INTERRUPTED)
         if handler is not None:

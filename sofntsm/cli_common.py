@@ -4,6 +4,8 @@ the `--bus` argument, the output checks made before a run computes, and the run'
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import math
 import os
 import signal
@@ -83,6 +85,47 @@ def end_interrupted_process() -> None:
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(EXIT_INTERRUPTED)
+
+
+@contextlib.contextmanager
+def imports_uncollected():
+    """For a command line's own process: its imports (the parser's: numpy, the controllers) without
+    the cyclic garbage collector, which would run a dozen times over objects that all stay, and
+    what they made frozen afterwards (gc.freeze): the modules live as long as the process, so no
+    later collection scans them again (a full collection of the loaded project takes ~15 ms), nor
+    touches the pages a forked child (the trace writer) shares with this process. Not for a caller's
+    main([...]): its own objects would be frozen too."""
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.freeze()
+        gc.enable()
+
+
+# libraries with exit work of their own left once a command has returned: rerun flushes what it
+# streams (a viewer target, a real-time run's trace), Ray and Dask end their clusters
+EXIT_WORK_MODULES = ("rerun", "ray", "distributed")
+
+
+def end_finished_process(code: int) -> None:
+    """Exit with `code` now, without the interpreter's finalization (module teardown and a last
+    collection of every object: 50-400 ms of the main command's wall time here, after its last line
+    of output), if it has nothing left to finish: no thread it would wait for, no child process of
+    multiprocessing's, no library of EXIT_WORK_MODULES loaded; logging's handlers are flushed first.
+    Otherwise return, for the usual exit."""
+    if any(name in sys.modules for name in EXIT_WORK_MODULES):
+        return
+    if any(not thread.daemon for thread in threading.enumerate() if thread is not threading.main_thread()):
+        return
+    multiprocessing = sys.modules.get("multiprocessing")
+    if multiprocessing is not None and multiprocessing.active_children():
+        return
+    if "logging" in sys.modules:
+        sys.modules["logging"].shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def fail(command: str, message: str, code: int) -> int:
@@ -207,11 +250,14 @@ def check_outputs(args: argparse.Namespace, out_dir: Path) -> None:
 
 
 def progress(total: int, label: str):
-    """A progress bar on an interactive terminal; nothing otherwise (CI logs stay clean)."""
+    """A progress bar on an interactive terminal; nothing otherwise (CI logs stay clean), and then
+    tqdm is not even imported (its import costs a command 15-50 ms): (the bar as a context, the
+    run loop's on_step, None without a bar)."""
+    if not sys.stderr.isatty():  # what tqdm's disable=None would decide
+        return contextlib.nullcontext(), None
     from tqdm import tqdm
 
-    bar = tqdm(total=total, desc=label, unit="step", unit_scale=True, disable=None, leave=False,
-               mininterval=0.25)
+    bar = tqdm(total=total, desc=label, unit="step", unit_scale=True, leave=False, mininterval=0.25)
     update_every = max(1, total // 200)
 
     def on_step(k: int) -> None:
