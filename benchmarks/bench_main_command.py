@@ -2,14 +2,18 @@
 CiA 402, the run folder with trace.rrd from a forked child), timed as a whole process, beside
 baselines measured in the same run.
 
-    python benchmarks/bench_main_command.py [--repeats R] [--scenario FILE] [--top N]
+    python benchmarks/bench_main_command.py [--repeats R] [--scenario FILE] [--top N] [--against TREE]
 
 Each round runs, in turn, fresh interpreters of: `python -c pass`, `python -c "import numpy"`, the
 main command with `--rerun none` (no trace) and the main command itself, each into a new folder
 of a temporary directory; medians of R rounds. For the two commands it also gives when their last
 line of output arrived (what the user waits for) and what the process took after it (its exit).
-Every run folder is checked complete (the README's files, the trace only with a trace).
-Target (the speed issue): the main command <= 1.0 s.
+Every run folder is checked complete (the README's files, the trace only with a trace). CPU: user +
+system time of the process and the children it waited for (the trace writer), less moved by the
+machine's load than the wall time.
+Target (the speed issue): the main command <= 1.0 s. --against TREE adds the two commands of another
+checkout to every round (before and after a change, in one run: e.g. `git archive REV | tar -x -C TREE`),
+with its own FMU cache (TREE/.cache/sofntsm).
 
 The interpreters get PYTHONPATH = this tree (so this tree's code runs, not the venv's editable
 install) and their bytecode cached in a temporary PYTHONPYCACHEPREFIX, as an installed project has
@@ -38,26 +42,32 @@ RUN_FILES = {".sofntsm-run", "metrics.json", "trace.csv", "trace.npz", "bus.json
 TRACED_FILES = RUN_FILES | {"trace.rrd"}
 
 
-def interpreter_env(pycache: Path) -> dict[str, str]:
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep),
+def interpreter_env(tree: Path, pycache: Path) -> dict[str, str]:
+    """The environment of a command of `tree`: its code first on the path, bytecode cached, and its
+    own FMU cache if it is another tree (its FMU sources may differ: one cache would be rebuilt by turns)."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tree), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep),
                PYTHONPYCACHEPREFIX=str(pycache))
+    if tree != ROOT:
+        env["SOFNTSM_CACHE_DIR"] = str(tree / ".cache" / "sofntsm")
     env.pop("PYTHONDONTWRITEBYTECODE", None)
     return env
 
 
-def timed(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
-    """(wall time of the whole process, when its last line of output came), both in s from the start."""
+def timed(argv: list[str], env: dict[str, str], cwd: Path = ROOT) -> tuple[float, float, float]:
+    """(wall time of the whole process, when its last line of output came, both in s from its start;
+    its CPU time in s, user + system, with that of the children it waited for: the trace writer)."""
     started = time.perf_counter()
-    with subprocess.Popen(argv, env=env, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE) as process:
+    with subprocess.Popen(argv, env=env, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE) as process:
         last_line = started
         for _ in process.stdout:
             last_line = time.perf_counter()
         stderr = process.stderr.read()
-        code = process.wait()
-    ended = time.perf_counter()
-    if code != 0:
-        raise SystemExit(f"{' '.join(argv)}: exit code {code}\n{stderr.decode(errors='replace')}")
-    return ended - started, last_line - started
+        _, status, usage = os.wait4(process.pid, 0)
+        ended = time.perf_counter()
+        process.returncode = os.waitstatus_to_exitcode(status)
+    if process.returncode != 0:
+        raise SystemExit(f"{' '.join(argv)}: exit code {process.returncode}\n{stderr.decode(errors='replace')}")
+    return ended - started, last_line - started, usage.ru_utime + usage.ru_stime
 
 
 def check_folder(folder: Path, expected: set[str]) -> None:
@@ -110,51 +120,78 @@ def import_breakdown(command: list[str], out: Path, env: dict[str, str], top: in
         print(f"  {self_us / 1e3:7.1f} ms  {package}")
 
 
+class Variant:
+    """One command timed in every round: argv (with {k}, the round, in its --out), in `tree`."""
+
+    def __init__(self, argv: list[str], tree: Path, env: dict[str, str], files: set[str] | None = None):
+        self.argv, self.tree, self.env, self.files = argv, tree, env, files
+
+    def run(self, k: int) -> tuple[float, float, float]:
+        argv = [part.format(k=k) for part in self.argv]
+        times = timed(argv, self.env, self.tree)
+        if self.files is not None:
+            check_folder(Path(argv[argv.index("--out") + 1]), self.files)
+        return times
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "paper.toml")
+    parser.add_argument("--scenario", default="scenarios/paper.toml", help="relative to the tree")
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--top", type=int, default=15, help="packages in the import breakdown")
+    parser.add_argument("--against", type=Path, metavar="TREE",
+                        help="also time the two commands of another checkout (e.g. `git worktree add` of an "
+                             "earlier revision) in the same rounds")
     args = parser.parse_args()
     print(f"load average at the start: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
     with tempfile.TemporaryDirectory(prefix="bench-main-") as temporary:
         out = Path(temporary)
-        env = interpreter_env(out / "pycache")
-        command = [sys.executable, "-m", "sofntsm.cli", "run", str(args.scenario)]
-        variants = {
-            "python -c pass": lambda k: ([sys.executable, "-c", "pass"], None),
-            "python -c 'import numpy'": lambda k: ([sys.executable, "-c", "import numpy"], None),
-            "main command, --rerun none": lambda k: (command + ["--rerun", "none", "--out", str(out / f"none{k}")],
-                                                     (out / f"none{k}", RUN_FILES)),
-            "main command": lambda k: (command + ["--out", str(out / f"main{k}")], (out / f"main{k}", TRACED_FILES)),
-        }
-        timed(command + ["--out", str(out / "warm-up")], env)  # bytecode, FMU cache, page cache
-        wall, output = collections.defaultdict(list), collections.defaultdict(list)
+        env = interpreter_env(ROOT, out / "pycache")
+        python = sys.executable
+        trees = {"": ROOT} | ({f" ({args.against})": args.against.resolve()} if args.against else {})
+        variants = {"python -c pass": Variant([python, "-c", "pass"], ROOT, env),
+                    "python -c 'import numpy'": Variant([python, "-c", "import numpy"], ROOT, env)}
+        for suffix, tree in trees.items():
+            command = [python, "-m", "sofntsm.cli", "run", args.scenario]
+            tree_env = interpreter_env(tree, out / "pycache")
+            variants[f"main command, --rerun none{suffix}"] = Variant(
+                command + ["--rerun", "none", "--out", str(out / f"none{len(suffix)}-{{k}}")], tree, tree_env, RUN_FILES)
+            variants[f"main command{suffix}"] = Variant(
+                command + ["--out", str(out / f"main{len(suffix)}-{{k}}")], tree, tree_env, TRACED_FILES)
+            timed(command + ["--out", str(out / f"warm-up{len(suffix)}")], tree_env, tree)  # bytecode, FMU, page cache
+        wall, output, cpu = (collections.defaultdict(list) for _ in range(3))
         for k in range(args.repeats):
-            for name, make in variants.items():
-                argv, check = make(k)
-                whole_s, last_line_s = timed(argv, env)
+            for name, variant in variants.items():
+                whole_s, last_line_s, cpu_s = variant.run(k)
                 wall[name].append(whole_s)
                 output[name].append(last_line_s)
-                if check is not None:
-                    check_folder(*check)
+                cpu[name].append(cpu_s)
 
-        print(f"\n{args.scenario.name}, whole processes, median of {args.repeats} rounds (min-max):")
+        print(f"\n{args.scenario}, whole processes, median of {args.repeats} rounds (min-max):")
+        width = max(map(len, variants))
         for name in variants:
-            line = f"  {name:28s} {statistics.median(wall[name]):6.3f} s  ({min(wall[name]):.3f}-{max(wall[name]):.3f})"
+            line = (f"  {name:{width}s} {statistics.median(wall[name]):6.3f} s  ({min(wall[name]):.3f}-{max(wall[name]):.3f}), "
+                    f"CPU {statistics.median(cpu[name]):.3f} s")
             if name.startswith("main"):
                 last = statistics.median(output[name])
                 exit_s = statistics.median(w - o for w, o in zip(wall[name], output[name]))
-                line += f"   last output line at {last:.3f} s, exit after it {1e3 * exit_s:.0f} ms"
+                line += f"; last output line at {last:.3f} s, exit after it {1e3 * exit_s:.0f} ms"
             print(line)
-        median = {name: statistics.median(times) for name, times in wall.items()}
-        main_s, none_s = median["main command"], median["main command, --rerun none"]
-        numpy_s, pass_s = median["python -c 'import numpy'"], median["python -c pass"]
-        print(f"ratios: main command / import numpy {main_s / numpy_s:.2f}; / --rerun none {main_s / none_s:.3f} "
-              f"(the trace adds {100 * (main_s / none_s - 1):+.1f} %); above an empty interpreter: "
-              f"{main_s - pass_s:.3f} s; target <= 1.0 s: {'met' if main_s <= 1.0 else 'not met'}")
-        import_breakdown(command, out, env, args.top)
+        for what, times in (("wall", wall), ("CPU", cpu)):
+            median = {name: statistics.median(values) for name, values in times.items()}
+            numpy_s, pass_s = median["python -c 'import numpy'"], median["python -c pass"]
+            for suffix in trees:
+                main_s, none_s = median[f"main command{suffix}"], median[f"main command, --rerun none{suffix}"]
+                print(f"ratios of {what} times{suffix}: main command / import numpy {main_s / numpy_s:.2f}; "
+                      f"/ --rerun none {main_s / none_s:.3f} (the trace adds {100 * (main_s / none_s - 1):+.1f} %); "
+                      f"above an empty interpreter: {main_s - pass_s:.3f} s")
+            if args.against:
+                print(f"  this tree / {args.against}: main command {median['main command'] / main_s:.3f}, "
+                      f"--rerun none {median['main command, --rerun none'] / none_s:.3f}")
+        print(f"target: the main command <= 1.0 s whole process: "
+              f"{'met' if statistics.median(wall['main command']) <= 1.0 else 'not met'}")
+        import_breakdown([python, "-m", "sofntsm.cli", "run", args.scenario], out, env, args.top)
     print(f"load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
