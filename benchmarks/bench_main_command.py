@@ -96,8 +96,11 @@ def by_package(rows) -> collections.Counter:
 
 def import_breakdown(command: list[str], out: Path, env: dict[str, str], top: int) -> None:
     def imports(argv: list[str]) -> list[tuple[int, str, int, int]]:
-        result = subprocess.run([argv[0], "-X", "importtime", *argv[1:]], env=env, cwd=ROOT, check=True,
+        result = subprocess.run([argv[0], "-X", "importtime", *argv[1:]], env=env, cwd=ROOT,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        if result.returncode != 0:
+            said = [line for line in result.stderr.splitlines() if not line.startswith("import time:")]
+            raise SystemExit(f"{' '.join(argv)} under -X importtime: exit code {result.returncode}\n" + "\n".join(said))
         return import_rows(result.stderr)
 
     parent = imports(command + ["--rerun", "none", "--out", str(out / "imports-none")])
