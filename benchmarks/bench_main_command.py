@@ -158,8 +158,8 @@ def main() -> None:
         for suffix, tree in trees.items():
             command = [python, "-m", "sofntsm.cli", "run", args.scenario]
             tree_env = interpreter_env(tree, out / "pycache")
-            variants[f"main command, --rerun none{suffix}"] = Variant(
-                command + ["--rerun", "none", "--out", str(out / f"none{len(suffix)}-{{k}}")], tree, tree_env, RUN_FILES)
+            untraced = command + ["--rerun", "none", "--out", str(out / f"none{len(suffix)}-{{k}}")]
+            variants[f"main command, --rerun none{suffix}"] = Variant(untraced, tree, tree_env, RUN_FILES)
             variants[f"main command{suffix}"] = Variant(
                 command + ["--out", str(out / f"main{len(suffix)}-{{k}}")], tree, tree_env, TRACED_FILES)
             timed(command + ["--out", str(out / f"warm-up{len(suffix)}")], tree_env, tree)  # bytecode, FMU, page cache
@@ -174,8 +174,8 @@ def main() -> None:
         print(f"\n{args.scenario}, whole processes, median of {args.repeats} rounds (min-max):")
         width = max(map(len, variants))
         for name in variants:
-            line = (f"  {name:{width}s} {statistics.median(wall[name]):6.3f} s  ({min(wall[name]):.3f}-{max(wall[name]):.3f}), "
-                    f"CPU {statistics.median(cpu[name]):.3f} s")
+            line = (f"  {name:{width}s} {statistics.median(wall[name]):6.3f} s  "
+                    f"({min(wall[name]):.3f}-{max(wall[name]):.3f}), CPU {statistics.median(cpu[name]):.3f} s")
             if name.startswith("main"):
                 last = statistics.median(output[name])
                 exit_s = statistics.median(w - o for w, o in zip(wall[name], output[name]))
