@@ -125,7 +125,7 @@ class OdriveMaster(PlantSideViews, EstimateChecks):
                     cs.CONTROL_MODE_TORQUE_CONTROL, cs.INPUT_MODE_PASSTHROUGH)))
                 self._send(_frame(node, cs.SET_INPUT_TORQUE, cs.SET_INPUT_TORQUE_PAYLOAD.pack(0.0)))
                 self._send(_frame(node, cs.SET_AXIS_STATE, cs.SET_AXIS_STATE_PAYLOAD.pack(cs.AXIS_STATE_CLOSED_LOOP_CONTROL)))
-            self._wait_for_heartbeats(self._closed_loop, "report CLOSED_LOOP_CONTROL without error", settle=True)
+            self._wait_for_heartbeats(self._closed_loop, "report CLOSED_LOOP_CONTROL without error")
         except (DriveSetupError, SafeStop, can.CanError) as error:
             self._send_safe(best_effort=True)
             if isinstance(error, DriveSetupError):
@@ -140,15 +140,13 @@ class OdriveMaster(PlantSideViews, EstimateChecks):
     def _closed_loop(self, j: int) -> bool:
         return self._axis_state[j] == cs.AXIS_STATE_CLOSED_LOOP_CONTROL and self._axis_error[j] == cs.ERROR_NONE
 
-    def _wait_for_heartbeats(self, good: Callable[[int], bool], what: str, settle: bool = False) -> None:
-        """Until every axis' heartbeat since now is good(j), within the start-up time-out. settle: a
-        heartbeat still not good a while after the commands went out is a refusal: three heartbeat
-        periods, and at least 1 s (half the time-out if shorter), for a drive may send heartbeats
-        from before it took the commands waiting in its queue (a slow machine: QEMU TCG took 100s of ms)."""
+    def _wait_for_heartbeats(self, good: Callable[[int], bool], what: str) -> None:
+        """Until every axis' heartbeat since now is good(j), within the start-up time-out; an axis still
+        not good then is named with its last heartbeat. No refusal is judged sooner: a heartbeat cannot
+        tell whether the drive has taken the commands yet (a drive that is slow to take them, as on a
+        loaded machine, QEMU TCG: over 1 s, reports IDLE meanwhile, as a refusing one does)."""
         since = time.monotonic()
         deadline = since + self.startup_timeout_s
-        refused_after = since + max(3 * self.config.timing.heartbeat_msg_rate_ms / 1e3,
-                                    min(1.0, self.startup_timeout_s / 2))
         pending = set(range(self.n_joints))
         while pending:
             now = time.monotonic()
@@ -160,12 +158,8 @@ class OdriveMaster(PlantSideViews, EstimateChecks):
             if msg is None:
                 continue
             j = self._other(msg)
-            if j is None or j not in pending or self._heartbeat_at[j] < since:
-                continue
-            if good(j):
+            if j is not None and j in pending and self._heartbeat_at[j] >= since and good(j):
                 pending.discard(j)
-            elif settle and self._heartbeat_at[j] > refused_after:
-                raise DriveSetupError(f"{self._who(j)} did not {what}{self._axis_text(j)}")
 
     def _axis_text(self, j: int) -> str:
         if self._heartbeat_at[j] == -math.inf:

@@ -104,8 +104,9 @@ def test_a_drive_that_is_not_there_is_one_clear_line(odrive):
 def test_an_axis_refusing_closed_loop_is_one_clear_line(paper, odrive):
     no_mode = lambda bus: LossyBus(bus, lambda msg, n: msg.arbitration_id & 0x1F == cs.SET_CONTROLLER_MODE)  # noqa: E731
     with InProcessBus(paper, odrive, wrap_master_bus=no_mode) as setup:  # the virtual axes do torque control only
-        with pytest.raises(DriveSetupError, match="did not report CLOSED_LOOP_CONTROL without error "
-                                                  r"\(heartbeat: IDLE, axis error NONE\)"):
+        setup.master.startup_timeout_s = 0.5  # a refusal is judged at the time-out (tests/bridge/odrive/test_odrive_startup.py)
+        with pytest.raises(DriveSetupError, match="did not report CLOSED_LOOP_CONTROL without error within 0.5 s "
+                                                  r"on .* \(heartbeat: IDLE, axis error NONE\)"):
             setup.master.start(0.0)
         assert setup.drives.states() == IDLE
 
