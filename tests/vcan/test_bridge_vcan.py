@@ -169,9 +169,15 @@ def test_the_can_log_of_the_run_decodes_with_the_dbc(lockstep_run):
 
 def test_real_time_with_the_kernels_periodic_sync(tmp_path):
     # 50 Hz: Python under QEMU TCG cannot serve 1 kHz, nor 100 Hz every time (a master period costs
-    # 15-50 ms there); the watchdogs are widened alike. What is checked is the kernel's SYNC period.
+    # 15-50 ms there); the watchdogs are widened alike. What is checked is the kernel's SYNC period,
+    # which the BCM keeps whatever the load; the master's torques do not keep it on a loaded machine
+    # (27-133 ms late with both host cores busy): the drives hold the last torque meanwhile, and
+    # the paper's arm under a controller tuned for 1 kHz diverged until the plausibility check
+    # safe-stopped the run (tested as such in tests/bridge). So the arm is kept slow, as it is for
+    # MIT's 4 Hz: no gravity, torques clamped to 0.5 N m (J = 5 kg m^2: under 1 rad/s after 1 s)
     scenario = tmp_path / "paper_50hz.toml"
-    scenario.write_text(f'include = "{PAPER}"\n[scenario]\nperiod_s = 0.02\nduration_s = 1.0\n')
+    scenario.write_text(f'include = "{PAPER}"\n[scenario]\nperiod_s = 0.02\nduration_s = 1.0\n'
+                        '[plant]\ng = 0.0\n[hardware]\ntorque_limit_nm = [0.5, 0.5]\n')
     config = drive_config(tmp_path, tpdo_missing_periods=50, sync_missing_periods=50, rpdo_missing_periods=50,
                           heartbeat_timeout_ms=3000)
     (code, out, err), (drive_code, drive_out, drive_err) = run_pair(

@@ -103,6 +103,16 @@ def test_the_can_log_of_the_run_decodes_with_the_dbc(lockstep_run):
     assert states == ["CLOSED_LOOP_CONTROL", "IDLE"]
 
 
+def master_period_s(requests: list[float]) -> float:
+    """The period of a schedule t0 + k dt from its times t0 + k dt + late_k: the median of the pairwise
+    slopes (Theil-Sen). Each late_k (the wake-up latency: tens of ms on a loaded machine) enters an
+    interval twice, once each way, so the median of 19 intervals wanders by ms (48.92 ms was seen for
+    50 ms); a slope over j - i periods divides it by j - i."""
+    t = np.asarray(requests)
+    i, j = np.triu_indices(len(t), k=1)
+    return float(np.median((t[j] - t[i]) / (j - i)))
+
+
 def test_real_time_at_20_hz(tmp_path):
     # 20 Hz: Python under QEMU TCG cannot serve 1 kHz; at 50 Hz the master's work, the drive
     # process's answer and the plant step (one vCPU for both processes) took over the 20 ms period
@@ -110,13 +120,19 @@ def test_real_time_at_20_hz(tmp_path):
     scenario.write_text(f'include = "{PAPER}"\n[scenario]\nperiod_s = 0.05\nduration_s = 1.0\n')
     config = odrive_file(tmp_path, period_us=50000, heartbeat_msg_rate_ms=50, heartbeat_timeout_ms=3000,
                          watchdog_timeout_ms=3000, reply_timeout_ms=3000)
-    (code, out, err), (drive_code, drive_out, drive_err) = run_pair(
-        CHANNEL, tmp_path, drive_args=("--mode", "realtime", "--drives", config),
-        control_args=("--mode", "realtime", "--drives", config, "--rerun", "none"), scenario=scenario)
+    # the master's requests as the kernel stamped them on vcan0 (queued in this socket meanwhile)
+    with can.Bus(interface="socketcan", channel=CHANNEL, can_filters=[{"can_id": 0x29, "can_mask": 0x7FF}]) as sniffer:
+        (code, out, err), (drive_code, drive_out, drive_err) = run_pair(
+            CHANNEL, tmp_path, drive_args=("--mode", "realtime", "--drives", config),
+            control_args=("--mode", "realtime", "--drives", config, "--rerun", "none"), scenario=scenario)
+        requests = [msg.timestamp for msg in iter(lambda: sniffer.recv(0.0), None) if msg.is_remote_frame]
     assert code == 0, out + err
     report = json.loads((tmp_path / "run" / "bus.json").read_text())
-    assert report["mode"] == "realtime" and report["periods"] == 20
-    assert 49_000 <= report["timing"]["sync_period"]["p50_us"] <= 51_000  # the master's 50 ms
+    assert report["mode"] == "realtime" and report["periods"] == 20 and len(requests) == 20
+    # paced on the wall clock's grid t0 + k 50 ms: a schedule that slips by its work (15-50 ms a
+    # period here) or one that runs free has another period
+    period = master_period_s(requests)
+    assert 0.049 <= period <= 0.051, np.diff(requests)
     assert drive_code == 0, drive_out + drive_err
 
 
