@@ -28,6 +28,10 @@ HOW_TO_RUN = (
     "`sudo modprobe vcan && sudo ip link add dev vcan0 type vcan && sudo ip link set up vcan0`"
 )
 
+# per test, instead of pyproject's 600 s: two child processes of up to READY_TIMEOUT and RUN_TIMEOUT;
+# the guest run as a whole is bounded by scripts/vcan_guest.sh --timeout
+VCAN_TEST_TIMEOUT_S = 1800
+
 PROBE_ID = 0x1FFFF0CA  # extended id, used only by this probe
 PROBE_DATA = b"vcanprob"
 
@@ -66,6 +70,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     vcan_items = [item for item in items if item.get_closest_marker("vcan") is not None]
     if not vcan_items:
         return
+    for item in vcan_items:  # a child process's READY and its run have their own bounds (test_bridge_vcan.py)
+        item.add_marker(pytest.mark.timeout(VCAN_TEST_TIMEOUT_S))
     reason = vcan_unusable_reason()
     if reason is None:
         return
@@ -77,3 +83,15 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 @pytest.fixture
 def vcan_channel() -> str:
     return VCAN_CHANNEL
+
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo):
+    """A failure of a vcan test in full as it happens: a guest run cut by its time-out (scripts/vcan_guest.sh
+    --timeout; a loaded machine slows QEMU TCG many times) still shows what failed before."""
+    report = yield
+    terminal = item.config.pluginmanager.get_plugin("terminalreporter")
+    if report.failed and terminal is not None:
+        terminal.write_line(f"\n--- {report.nodeid} ({report.when}) failed:\n{report.longreprtext}\n---")
+    return report

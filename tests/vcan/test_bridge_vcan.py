@@ -32,8 +32,11 @@ pytestmark = pytest.mark.vcan
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "scenarios" / "paper.toml"
-READY_TIMEOUT = 180.0  # importing numpy, fmpy, canopen and loading the FMU under TCG
-RUN_TIMEOUT = 400.0
+# bounds that only turn a hang into a failure: importing numpy, fmpy, canopen and loading the FMU
+# under TCG takes ~1 min, and a loaded machine slows the guest several times (with the host's cores
+# shared by 8 busy processes, 180 s for READY and 400 s for a run were not enough)
+READY_TIMEOUT = 600.0
+RUN_TIMEOUT = 900.0
 CHANNEL = "vcan0"  # tests/vcan/conftest.py skips these tests when it is not usable
 
 
