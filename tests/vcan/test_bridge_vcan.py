@@ -37,6 +37,9 @@ PAPER = ROOT / "scenarios" / "paper.toml"
 # shared by 8 busy processes, 180 s for READY and 400 s for a run were not enough)
 READY_TIMEOUT = 600.0
 RUN_TIMEOUT = 900.0
+# the start-up's SDO exchange with a drive process that a loaded host slows several times (the drive
+# file's 1000 ms is for a quiet machine); the SDO time-out's own tests are in tests/bridge
+SDO_TIMEOUT_MS = 10_000
 CHANNEL = "vcan0"  # tests/vcan/conftest.py skips these tests when it is not usable
 
 
@@ -98,7 +101,11 @@ def run_pair(channel: str, tmp_path: Path, drive_args=(), control_args=(), scena
             control_result = control.finish(RUN_TIMEOUT)
         finally:
             control.kill()
-        drive_result = drive.finish(60)
+        try:
+            drive_result = drive.finish(60)
+        except subprocess.TimeoutExpired:  # --once: it waits for a session; the control's result says why
+            drive.kill()
+            drive_result = (None, "\n".join(drive.out), "the drive did not end within 60 s of the control")
     finally:
         drive.kill()
     return control_result, drive_result
@@ -108,9 +115,11 @@ def run_pair(channel: str, tmp_path: Path, drive_args=(), control_args=(), scena
 def lockstep_run(tmp_path_factory):
     """One lockstep run of the two processes, for the trace and the CAN log tests."""
     tmp_path = tmp_path_factory.mktemp("lockstep")
-    # the heartbeat is watched on the wall clock even in lockstep, and Python under QEMU TCG pauses
-    # for hundreds of ms now and then: a wide timeout here (the heartbeat's own tests are elsewhere)
-    config = str(drive_config(tmp_path, heartbeat_timeout_ms=3000))
+    # the heartbeat, the TPDOs and the drive's SYNC are watched on the wall clock even in lockstep,
+    # and Python under QEMU TCG pauses for hundreds of ms now and then (seconds on a loaded host):
+    # wide time-outs here (their own tests are in tests/bridge)
+    config = str(drive_config(tmp_path, heartbeat_timeout_ms=3000, tpdo_timeout_ms=5000,
+                              lockstep_sync_timeout_ms=10_000, sdo_timeout_ms=SDO_TIMEOUT_MS))
     control, drive = run_pair(CHANNEL, tmp_path, drive_args=("--drives", config),
                               control_args=("--drives", config, "--duration", "0.3",
                                             "--can-log", str(tmp_path / "can.log")))
@@ -182,7 +191,7 @@ def test_real_time_with_the_kernels_periodic_sync(tmp_path):
     scenario.write_text(f'include = "{PAPER}"\n[scenario]\nperiod_s = 0.02\nduration_s = 1.0\n'
                         '[plant]\ng = 0.0\n[hardware]\ntorque_limit_nm = [0.5, 0.5]\n')
     config = drive_config(tmp_path, tpdo_missing_periods=50, sync_missing_periods=50, rpdo_missing_periods=50,
-                          heartbeat_timeout_ms=3000)
+                          heartbeat_timeout_ms=3000, sdo_timeout_ms=SDO_TIMEOUT_MS)
     (code, out, err), (drive_code, drive_out, drive_err) = run_pair(
         CHANNEL, tmp_path, drive_args=("--mode", "realtime", "--drives", str(config)),
         control_args=("--mode", "realtime", "--drives", str(config)), scenario=scenario)
@@ -196,7 +205,7 @@ def test_real_time_with_the_kernels_periodic_sync(tmp_path):
 
 
 def test_drive_killed_mid_run_the_controller_stops_safely_in_time(tmp_path):
-    config = drive_config(tmp_path, heartbeat_timeout_ms=500, tpdo_timeout_ms=1000)
+    config = drive_config(tmp_path, heartbeat_timeout_ms=500, tpdo_timeout_ms=1000, sdo_timeout_ms=SDO_TIMEOUT_MS)
     drive = Process("drive", "--bus", f"socketcan:{CHANNEL}", "--drives", str(config), str(PAPER))
     control = None
     try:
