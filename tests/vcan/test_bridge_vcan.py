@@ -96,7 +96,7 @@ def run_pair(channel: str, tmp_path: Path, drive_args=(), control_args=(), scena
     try:
         drive.wait_ready()
         control = Process("control", "--bus", f"socketcan:{channel}", "--out", str(tmp_path / "run"),
-                          *control_args, str(scenario))
+                          "--startup-timeout", "120", *control_args, str(scenario))
         try:
             control_result = control.finish(RUN_TIMEOUT)
         finally:
@@ -118,7 +118,7 @@ def lockstep_run(tmp_path_factory):
     # the heartbeat, the TPDOs and the drive's SYNC are watched on the wall clock even in lockstep,
     # and Python under QEMU TCG pauses for hundreds of ms now and then (seconds on a loaded host):
     # wide time-outs here (their own tests are in tests/bridge)
-    config = str(drive_config(tmp_path, heartbeat_timeout_ms=3000, tpdo_timeout_ms=5000,
+    config = str(drive_config(tmp_path, heartbeat_timeout_ms=30_000, tpdo_timeout_ms=5000,
                               lockstep_sync_timeout_ms=10_000, sdo_timeout_ms=SDO_TIMEOUT_MS))
     control, drive = run_pair(CHANNEL, tmp_path, drive_args=("--drives", config),
                               control_args=("--drives", config, "--duration", "0.3",
@@ -190,8 +190,9 @@ def test_real_time_with_the_kernels_periodic_sync(tmp_path):
     scenario = tmp_path / "paper_50hz.toml"
     scenario.write_text(f'include = "{PAPER}"\n[scenario]\nperiod_s = 0.02\nduration_s = 1.0\n'
                         '[plant]\ng = 0.0\n[hardware]\ntorque_limit_nm = [0.5, 0.5]\n')
-    config = drive_config(tmp_path, tpdo_missing_periods=50, sync_missing_periods=50, rpdo_missing_periods=50,
-                          heartbeat_timeout_ms=3000, sdo_timeout_ms=SDO_TIMEOUT_MS)
+    # (a master stalled for 1 s by a loaded host misses 50 SYNCs: 500 periods allowed)
+    config = drive_config(tmp_path, tpdo_missing_periods=500, sync_missing_periods=500, rpdo_missing_periods=500,
+                          heartbeat_timeout_ms=30_000, sdo_timeout_ms=SDO_TIMEOUT_MS)
     (code, out, err), (drive_code, drive_out, drive_err) = run_pair(
         CHANNEL, tmp_path, drive_args=("--mode", "realtime", "--drives", str(config)),
         control_args=("--mode", "realtime", "--drives", str(config)), scenario=scenario)

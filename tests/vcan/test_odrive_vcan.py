@@ -45,8 +45,9 @@ def f32(x: float) -> float:
 def lockstep_run(tmp_path_factory):
     tmp_path = tmp_path_factory.mktemp("odrive-lockstep")
     # the watchdogs run on the wall clock even in lockstep, and Python under QEMU TCG pauses for
-    # hundreds of ms now and then: wide time-outs here (their own tests are in tests/bridge/odrive)
-    config = odrive_file(tmp_path, heartbeat_timeout_ms=3000, watchdog_timeout_ms=3000, reply_timeout_ms=3000)
+    # hundreds of ms now and then, seconds on a loaded host (the axis watchdog expired at t = 0 with
+    # 3000 ms): wide time-outs here (their own tests are in tests/bridge/odrive)
+    config = odrive_file(tmp_path, heartbeat_timeout_ms=30_000, watchdog_timeout_ms=30_000, reply_timeout_ms=30_000)
     control, drive = run_pair(CHANNEL, tmp_path, drive_args=("--drives", config),
                               control_args=("--drives", config, "--duration", "0.3", "--rerun", "none",
                                             "--can-log", str(tmp_path / "can.log")))
@@ -103,23 +104,13 @@ def test_the_can_log_of_the_run_decodes_with_the_dbc(lockstep_run):
     assert states == ["CLOSED_LOOP_CONTROL", "IDLE"]
 
 
-def master_period_s(requests: list[float]) -> float:
-    """The period of a schedule t0 + k dt from its times t0 + k dt + late_k: the median of the pairwise
-    slopes (Theil-Sen). Each late_k (the wake-up latency: tens of ms on a loaded machine) enters an
-    interval twice, once each way, so the median of 19 intervals wanders by ms (48.92 ms was seen for
-    50 ms); a slope over j - i periods divides it by j - i."""
-    t = np.asarray(requests)
-    i, j = np.triu_indices(len(t), k=1)
-    return float(np.median((t[j] - t[i]) / (j - i)))
-
-
 def test_real_time_at_20_hz(tmp_path):
     # 20 Hz: Python under QEMU TCG cannot serve 1 kHz; at 50 Hz the master's work, the drive
     # process's answer and the plant step (one vCPU for both processes) took over the 20 ms period
     scenario = tmp_path / "paper_20hz.toml"
     scenario.write_text(f'include = "{PAPER}"\n[scenario]\nperiod_s = 0.05\nduration_s = 1.0\n')
-    config = odrive_file(tmp_path, period_us=50000, heartbeat_msg_rate_ms=50, heartbeat_timeout_ms=3000,
-                         watchdog_timeout_ms=3000, reply_timeout_ms=3000)
+    config = odrive_file(tmp_path, period_us=50000, heartbeat_msg_rate_ms=50, heartbeat_timeout_ms=30_000,
+                         watchdog_timeout_ms=30_000, reply_timeout_ms=30_000)
     # the master's requests as the kernel stamped them on vcan0 (queued in this socket meanwhile)
     with can.Bus(interface="socketcan", channel=CHANNEL, can_filters=[{"can_id": 0x29, "can_mask": 0x7FF}]) as sniffer:
         (code, out, err), (drive_code, drive_out, drive_err) = run_pair(
@@ -129,10 +120,17 @@ def test_real_time_at_20_hz(tmp_path):
     assert code == 0, out + err
     report = json.loads((tmp_path / "run" / "bus.json").read_text())
     assert report["mode"] == "realtime" and report["periods"] == 20 and len(requests) == 20
-    # paced on the wall clock's grid t0 + k 50 ms: a schedule that slips by its work (15-50 ms a
-    # period here) or one that runs free has another period
-    period = master_period_s(requests)
-    assert 0.049 <= period <= 0.051, np.diff(requests)
+    # paced by the wall clock: period k's requests are due at the previous due + 50 ms, or, when the
+    # master comes later than a whole period past that, at once, the m whole periods missed counted
+    # as skipped (S in all; per such stall the due moves by (1 + m) to (2 + m) periods). Each request
+    # goes out after its due, by less than a period and the drain. So the first to the last request
+    # span (19 + S) to (19 + 2 S + 1) periods, +- the drain: on a quiet machine (S = 0) 19 periods of
+    # 50 ms within one; on a loaded one the misses the master reports cover the
+    # time. A master running ahead of its clock, one that slips by its work (15-50 ms a period here)
+    # without counting it, or one with another period fails.
+    skipped = report["timing"]["skipped_periods"]
+    span = (requests[-1] - requests[0]) / 0.05
+    assert 19 + skipped - 1.5 < span < 19 + 2 * skipped + 1.5, (span, skipped, np.diff(requests))
     assert drive_code == 0, drive_out + drive_err
 
 
