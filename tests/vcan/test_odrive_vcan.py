@@ -46,8 +46,11 @@ def lockstep_run(tmp_path_factory):
     tmp_path = tmp_path_factory.mktemp("odrive-lockstep")
     # the watchdogs run on the wall clock even in lockstep, and Python under QEMU TCG pauses for
     # hundreds of ms now and then, seconds on a loaded host (the axis watchdog expired at t = 0 with
-    # 3000 ms): wide time-outs here (their own tests are in tests/bridge/odrive)
-    config = odrive_file(tmp_path, heartbeat_timeout_ms=30_000, watchdog_timeout_ms=30_000, reply_timeout_ms=30_000)
+    # 3000 ms): wide time-outs here (their own tests are in tests/bridge/odrive). Heartbeats at
+    # ODrive's default 100 ms, not the file's 10 ms: 200 frames/s of them filled the CAN log's socket
+    # while a loaded host stalled the control process (the kernel dropped 8 of the 300 requests)
+    config = odrive_file(tmp_path, heartbeat_msg_rate_ms=100, heartbeat_timeout_ms=30_000, watchdog_timeout_ms=30_000,
+                         reply_timeout_ms=30_000)
     control, drive = run_pair(CHANNEL, tmp_path, drive_args=("--drives", config),
                               control_args=("--drives", config, "--duration", "0.3", "--rerun", "none",
                                             "--can-log", str(tmp_path / "can.log")))
