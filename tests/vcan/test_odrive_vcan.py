@@ -48,7 +48,7 @@ def lockstep_run(tmp_path_factory):
     # hundreds of ms now and then, seconds on a loaded host (the axis watchdog expired at t = 0 with
     # 3000 ms): wide time-outs here (their own tests are in tests/bridge/odrive). Heartbeats at
     # ODrive's default 100 ms, not the file's 10 ms: 200 frames/s of them filled the CAN log's socket
-    # while a loaded host stalled the control process (the kernel dropped 8 of the 300 requests)
+    # while a loaded host stalled the control process, most likely (the log held 292 of 300 requests)
     config = odrive_file(tmp_path, heartbeat_msg_rate_ms=100, heartbeat_timeout_ms=30_000, watchdog_timeout_ms=30_000,
                          reply_timeout_ms=30_000)
     control, drive = run_pair(CHANNEL, tmp_path, drive_args=("--drives", config),
