@@ -32,8 +32,14 @@ pytestmark = pytest.mark.vcan
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "scenarios" / "paper.toml"
-READY_TIMEOUT = 180.0  # importing numpy, fmpy, canopen and loading the FMU under TCG
-RUN_TIMEOUT = 400.0
+# bounds that only turn a hang into a failure: importing numpy, fmpy, canopen and loading the FMU
+# under TCG takes ~1 min, and a loaded machine slows the guest several times (with the host's cores
+# shared by 8 busy processes, 180 s for READY and 400 s for a run were not enough)
+READY_TIMEOUT = 600.0
+RUN_TIMEOUT = 900.0
+# the start-up's SDO exchange with a drive process that a loaded host slows several times (the drive
+# file's 1000 ms is for a quiet machine); the SDO time-out's own tests are in tests/bridge
+SDO_TIMEOUT_MS = 10_000
 CHANNEL = "vcan0"  # tests/vcan/conftest.py skips these tests when it is not usable
 
 
@@ -90,12 +96,16 @@ def run_pair(channel: str, tmp_path: Path, drive_args=(), control_args=(), scena
     try:
         drive.wait_ready()
         control = Process("control", "--bus", f"socketcan:{channel}", "--out", str(tmp_path / "run"),
-                          *control_args, str(scenario))
+                          "--startup-timeout", "120", *control_args, str(scenario))
         try:
             control_result = control.finish(RUN_TIMEOUT)
         finally:
             control.kill()
-        drive_result = drive.finish(60)
+        try:
+            drive_result = drive.finish(60)
+        except subprocess.TimeoutExpired:  # --once: it waits for a session; the control's result says why
+            drive.kill()
+            drive_result = (None, "\n".join(drive.out), "the drive did not end within 60 s of the control")
     finally:
         drive.kill()
     return control_result, drive_result
@@ -105,9 +115,11 @@ def run_pair(channel: str, tmp_path: Path, drive_args=(), control_args=(), scena
 def lockstep_run(tmp_path_factory):
     """One lockstep run of the two processes, for the trace and the CAN log tests."""
     tmp_path = tmp_path_factory.mktemp("lockstep")
-    # the heartbeat is watched on the wall clock even in lockstep, and Python under QEMU TCG pauses
-    # for hundreds of ms now and then: a wide timeout here (the heartbeat's own tests are elsewhere)
-    config = str(drive_config(tmp_path, heartbeat_timeout_ms=3000))
+    # the heartbeat, the TPDOs and the drive's SYNC are watched on the wall clock even in lockstep,
+    # and Python under QEMU TCG pauses for hundreds of ms now and then (seconds on a loaded host):
+    # wide time-outs here (their own tests are in tests/bridge)
+    config = str(drive_config(tmp_path, heartbeat_timeout_ms=30_000, tpdo_timeout_ms=5000,
+                              lockstep_sync_timeout_ms=10_000, sdo_timeout_ms=SDO_TIMEOUT_MS))
     control, drive = run_pair(CHANNEL, tmp_path, drive_args=("--drives", config),
                               control_args=("--drives", config, "--duration", "0.3",
                                             "--can-log", str(tmp_path / "can.log")))
@@ -169,11 +181,18 @@ def test_the_can_log_of_the_run_decodes_with_the_dbc(lockstep_run):
 
 def test_real_time_with_the_kernels_periodic_sync(tmp_path):
     # 50 Hz: Python under QEMU TCG cannot serve 1 kHz, nor 100 Hz every time (a master period costs
-    # 15-50 ms there); the watchdogs are widened alike. What is checked is the kernel's SYNC period.
+    # 15-50 ms there); the watchdogs are widened alike. What is checked is the kernel's SYNC period,
+    # which the BCM keeps whatever the load; the master's torques do not keep it on a loaded machine
+    # (27-133 ms late with both host cores busy): the drives hold the last torque meanwhile, and
+    # the paper's arm under a controller tuned for 1 kHz diverged until the plausibility check
+    # safe-stopped the run (tested as such in tests/bridge). So the arm is kept slow, as it is for
+    # MIT's 4 Hz: no gravity, torques clamped to 0.5 N m (J = 5 kg m^2: under 1 rad/s after 1 s)
     scenario = tmp_path / "paper_50hz.toml"
-    scenario.write_text(f'include = "{PAPER}"\n[scenario]\nperiod_s = 0.02\nduration_s = 1.0\n')
-    config = drive_config(tmp_path, tpdo_missing_periods=50, sync_missing_periods=50, rpdo_missing_periods=50,
-                          heartbeat_timeout_ms=3000)
+    scenario.write_text(f'include = "{PAPER}"\n[scenario]\nperiod_s = 0.02\nduration_s = 1.0\n'
+                        '[plant]\ng = 0.0\n[hardware]\ntorque_limit_nm = [0.5, 0.5]\n')
+    # (a master stalled for 1 s by a loaded host misses 50 SYNCs: 500 periods allowed)
+    config = drive_config(tmp_path, tpdo_missing_periods=500, sync_missing_periods=500, rpdo_missing_periods=500,
+                          heartbeat_timeout_ms=30_000, sdo_timeout_ms=SDO_TIMEOUT_MS)
     (code, out, err), (drive_code, drive_out, drive_err) = run_pair(
         CHANNEL, tmp_path, drive_args=("--mode", "realtime", "--drives", str(config)),
         control_args=("--mode", "realtime", "--drives", str(config)), scenario=scenario)
@@ -187,7 +206,7 @@ def test_real_time_with_the_kernels_periodic_sync(tmp_path):
 
 
 def test_drive_killed_mid_run_the_controller_stops_safely_in_time(tmp_path):
-    config = drive_config(tmp_path, heartbeat_timeout_ms=500, tpdo_timeout_ms=1000)
+    config = drive_config(tmp_path, heartbeat_timeout_ms=500, tpdo_timeout_ms=1000, sdo_timeout_ms=SDO_TIMEOUT_MS)
     drive = Process("drive", "--bus", f"socketcan:{CHANNEL}", "--drives", str(config), str(PAPER))
     control = None
     try:

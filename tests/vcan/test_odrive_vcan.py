@@ -45,8 +45,12 @@ def f32(x: float) -> float:
 def lockstep_run(tmp_path_factory):
     tmp_path = tmp_path_factory.mktemp("odrive-lockstep")
     # the watchdogs run on the wall clock even in lockstep, and Python under QEMU TCG pauses for
-    # hundreds of ms now and then: wide time-outs here (their own tests are in tests/bridge/odrive)
-    config = odrive_file(tmp_path, heartbeat_timeout_ms=3000, watchdog_timeout_ms=3000, reply_timeout_ms=3000)
+    # hundreds of ms now and then, seconds on a loaded host (the axis watchdog expired at t = 0 with
+    # 3000 ms): wide time-outs here (their own tests are in tests/bridge/odrive). Heartbeats at
+    # ODrive's default 100 ms, not the file's 10 ms: 200 frames/s of them filled the CAN log's socket
+    # while a loaded host stalled the control process, most likely (the log held 292 of 300 requests)
+    config = odrive_file(tmp_path, heartbeat_msg_rate_ms=100, heartbeat_timeout_ms=30_000, watchdog_timeout_ms=30_000,
+                         reply_timeout_ms=30_000)
     control, drive = run_pair(CHANNEL, tmp_path, drive_args=("--drives", config),
                               control_args=("--drives", config, "--duration", "0.3", "--rerun", "none",
                                             "--can-log", str(tmp_path / "can.log")))
@@ -108,15 +112,28 @@ def test_real_time_at_20_hz(tmp_path):
     # process's answer and the plant step (one vCPU for both processes) took over the 20 ms period
     scenario = tmp_path / "paper_20hz.toml"
     scenario.write_text(f'include = "{PAPER}"\n[scenario]\nperiod_s = 0.05\nduration_s = 1.0\n')
-    config = odrive_file(tmp_path, period_us=50000, heartbeat_msg_rate_ms=50, heartbeat_timeout_ms=3000,
-                         watchdog_timeout_ms=3000, reply_timeout_ms=3000)
-    (code, out, err), (drive_code, drive_out, drive_err) = run_pair(
-        CHANNEL, tmp_path, drive_args=("--mode", "realtime", "--drives", config),
-        control_args=("--mode", "realtime", "--drives", config, "--rerun", "none"), scenario=scenario)
+    config = odrive_file(tmp_path, period_us=50000, heartbeat_msg_rate_ms=50, heartbeat_timeout_ms=30_000,
+                         watchdog_timeout_ms=30_000, reply_timeout_ms=30_000)
+    # the master's requests as the kernel stamped them on vcan0 (queued in this socket meanwhile)
+    with can.Bus(interface="socketcan", channel=CHANNEL, can_filters=[{"can_id": 0x29, "can_mask": 0x7FF}]) as sniffer:
+        (code, out, err), (drive_code, drive_out, drive_err) = run_pair(
+            CHANNEL, tmp_path, drive_args=("--mode", "realtime", "--drives", config),
+            control_args=("--mode", "realtime", "--drives", config, "--rerun", "none"), scenario=scenario)
+        requests = [msg.timestamp for msg in iter(lambda: sniffer.recv(0.0), None) if msg.is_remote_frame]
     assert code == 0, out + err
     report = json.loads((tmp_path / "run" / "bus.json").read_text())
-    assert report["mode"] == "realtime" and report["periods"] == 20
-    assert 49_000 <= report["timing"]["sync_period"]["p50_us"] <= 51_000  # the master's 50 ms
+    assert report["mode"] == "realtime" and report["periods"] == 20 and len(requests) == 20
+    # paced by the wall clock: period k's requests are due at the previous due + 50 ms, or, when the
+    # master comes later than a whole period past that, at once, the m whole periods missed counted
+    # as skipped (S in all; per such stall the due moves by (1 + m) to (2 + m) periods). Each request
+    # goes out after its due, by less than a period and the drain. So the first to the last request
+    # span (19 + S) to (19 + 2 S + 1) periods, +- the drain: on a quiet machine (S = 0) 19 periods of
+    # 50 ms within one; on a loaded one the misses the master reports cover the
+    # time. A master running ahead of its clock, one that slips by its work (15-50 ms a period here)
+    # without counting it, or one with another period fails.
+    skipped = report["timing"]["skipped_periods"]
+    span = (requests[-1] - requests[0]) / 0.05
+    assert 19 + skipped - 1.5 < span < 19 + 2 * skipped + 1.5, (span, skipped, np.diff(requests))
     assert drive_code == 0, drive_out + drive_err
 
 
