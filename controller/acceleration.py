@@ -33,18 +33,25 @@ class BackwardDifference:
         self.period_s = period_s
         self.time_constant_s = time_constant_s
         self._blend = period_s / (time_constant_s + period_s)
-        self._previous = np.zeros(0)
-        self._estimate = np.zeros(0)
+        self._previous: list[float] = []
+        self._estimate: list[float] = []
 
     def reset(self, qdot0: np.ndarray) -> None:
-        self._previous = np.array(qdot0, dtype=float)
-        self._estimate = np.zeros_like(self._previous)
+        self._previous = np.ravel(np.asarray(qdot0, dtype=float)).tolist()
+        self._estimate = [0.0] * len(self._previous)
 
     def update(self, qdot: np.ndarray) -> np.ndarray:
-        difference = (qdot - self._previous) / self.period_s
-        self._previous = np.array(qdot, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
+        return np.array(self.update_floats(qdot.ravel().tolist())).reshape(qdot.shape)
+
+    def update_floats(self, qdot: list[float]) -> list[float]:
+        """update() on plain floats, one per joint (what a controller on floats calls)."""
+        dt = self.period_s
+        difference = [(x - x_previous) / dt for x, x_previous in zip(qdot, self._previous)]
+        self._previous = qdot
         if self.time_constant_s:
-            self._estimate = self._estimate + self._blend * (difference - self._estimate)
+            blend = self._blend
+            self._estimate = [y + blend * (d - y) for y, d in zip(self._estimate, difference)]
         else:
             self._estimate = difference
         return self._estimate

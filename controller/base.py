@@ -13,6 +13,10 @@ class Controller(Protocol):
     The run loop calls ``reset`` once, then ``step`` exactly once per period with
     t = t0 + k * period_s. A controller sees only measured joint positions and
     velocities (a drive reports no acceleration) and never reads a clock.
+
+    Optional, for the run loop's cheapest recording: signal_layout() (signals()' names and shapes,
+    fixed from reset() on) and signal_row() (the last step's signals as one flat list of floats in
+    that order, each per-joint signal in joint order); without them the loop flattens signals().
     """
 
     n_joints: int

@@ -24,3 +24,12 @@ class Reference(Protocol):
     def __call__(self, t: float) -> ReferenceSample:
         """The desired motion at time t (s)."""
         ...
+
+
+class FloatSamples(Protocol):
+    """An optional capability of a Reference: its samples as plain floats, which spares a
+    controller numpy's per-call cost (core.loop.GridReference offers it)."""
+
+    def sample_floats(self, t: float) -> tuple[list[float], list[float], list[float], list[float]]:
+        """(q, qd, qdd, qddd) at time t (s), each one float per joint; the lists are not to be changed."""
+        ...

@@ -124,8 +124,11 @@ class Sofntsm(TrackingController):
             filter_time_constant_s=options.acceleration_filter_time_constant_s,
             levant_lipschitz=options.levant_lipschitz,
         )
-        # Fast path: a model that gives all its terms as floats at once (controller.model.FloatTerms).
+        # Fast paths on plain floats: a model that gives all its terms at once (controller.model.FloatTerms),
+        # a reference that gives its samples (controller.reference.FloatSamples), an estimator on floats.
         self._float_terms = getattr(model, "terms", None)
+        self._reference_floats = getattr(reference, "sample_floats", None) or self._reference_as_floats
+        self._estimate = getattr(self._estimator, "update_floats", None) or self._estimate_as_floats
         self._tau: list[float] = [0.0] * n
         self._v_hat: list[float] = [0.0, 0.0, 0.0]
         self._last: tuple | None = None  # what signals() reports, kept raw
@@ -142,9 +145,9 @@ class Sofntsm(TrackingController):
         self._last = None
 
     def step(self, t: float, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-        qd, qd_dot, qd_ddot, qd_dddot = self.reference(t)
-        qddot_est = self._estimator.update(qdot)
-        q_l, qdot_l, qddot_l = q.tolist(), qdot.tolist(), qddot_est.tolist()
+        qd, qd_dot, qd_ddot, qd_dddot = self._reference_floats(t)
+        q_l, qdot_l = q.tolist(), qdot.tolist()
+        qddot_l = self._estimate(qdot_l)
         norm_q, norm_qdot = math.hypot(*q_l), math.hypot(*qdot_l)
         v0, v1, v2 = self._v_hat
         rho = v0 + v1 * norm_q + v2 * norm_qdot * norm_qdot  # v0 + v1 ||q|| + v2 ||q'||^2, (13)
@@ -152,8 +155,7 @@ class Sofntsm(TrackingController):
         sigma, w, per_joint = [], [], []
         evaluate = self._lambda.evaluate
         for qi, qdi, qddi, rq, rqd, rqdd, rqddd, (alpha, k1, k2, beta) in zip(
-            q_l, qdot_l, qddot_l, qd.tolist(), qd_dot.tolist(), qd_ddot.tolist(),
-            qd_dddot.tolist(), self._joint_gains,
+            q_l, qdot_l, qddot_l, qd, qd_dot, qd_ddot, qd_dddot, self._joint_gains,
         ):
             ei, edi, eddi = qi - rq, qdi - rqd, qddi - rqdd
             si = edi + alpha * ei  # (7)
@@ -178,7 +180,7 @@ class Sofntsm(TrackingController):
         if self._float_terms is not None:
             tau_dot = _torque_rate_from_terms(self._float_terms(q_l, qdot_l, qddot_l), tau, w)
         else:
-            tau_dot = _torque_rate(self.model, q, qdot, qddot_est, tau, w)
+            tau_dot = _torque_rate(self.model, q, qdot, np.array(qddot_l), tau, w)
 
         v_hat_used = self._v_hat
         norm_sigma = math.hypot(*sigma)
@@ -191,19 +193,35 @@ class Sofntsm(TrackingController):
                 min(v2 + dt * norm_sigma * norm_qdot * norm_qdot, cap),
             ]
         self._tau = self._clamped([x + dt * y for x, y in zip(tau, tau_dot)])  # (12)
-        self._last = (per_joint, sigma, qddot_l, v_hat_used, tau, tau_dot)
+        self._last = (per_joint, sigma, qddot_l, v_hat_used, tau_dot)
         return np.array(tau)
+
+    def signal_layout(self) -> dict[str, tuple[int, ...]]:
+        """signals()' names and shapes, in signal_row()'s order."""
+        n = (self.n_joints,)
+        return {"e": n, "edot": n, "eddot": n, "s": n, "sigma": n, "lambda": n, "qddot_est": n, "v_hat": (3,),
+                "tau_dot": n}
+
+    def signal_row(self) -> list[float]:
+        """signals() of the last step as one flat list of floats (the run loop's trace row)."""
+        per_joint, sigma, qddot_est, v_hat, tau_dot = self._last
+        e, edot, eddot, s, lam = zip(*per_joint)
+        return [*e, *edot, *eddot, *s, *sigma, *lam, *qddot_est, *v_hat, *tau_dot]
 
     def signals(self) -> dict[str, np.ndarray]:
         if self._last is None:
             return {}
-        per_joint, sigma, qddot_est, v_hat, _, tau_dot = self._last
-        e, edot, eddot, s, lam = (np.array(column) for column in zip(*per_joint))
-        return {
-            "e": e, "edot": edot, "eddot": eddot, "s": s, "sigma": np.array(sigma),
-            "lambda": lam, "qddot_est": np.array(qddot_est), "v_hat": np.array(v_hat),
-            "tau_dot": np.array(tau_dot),  # tau is what step returns: the loop records it
-        }
+        row, values, first = self.signal_row(), {}, 0
+        for name, (width,) in self.signal_layout().items():  # tau is what step returns: the loop records it
+            values[name] = np.array(row[first:first + width])
+            first += width
+        return values
+
+    def _reference_as_floats(self, t: float) -> tuple[list[float], ...]:
+        return tuple(field.tolist() for field in self.reference(t))
+
+    def _estimate_as_floats(self, qdot: list[float]) -> list[float]:
+        return self._estimator.update(np.array(qdot)).tolist()
 
     def _clamped(self, tau: list[float]) -> list[float]:
         if self._tau_max is None:

@@ -4,6 +4,7 @@ bus master (bridge/) offers the same interface, so the run loop never knows whic
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Iterable
 from typing import Literal, NamedTuple, Protocol
@@ -28,6 +29,10 @@ class SafeStop(RuntimeError):
 
 
 class HardwareInterface(Protocol):
+    """Optional, for the run loop's cheapest recording: diagnostics_layout() (diagnostics()' names
+    and shapes, fixed from start() on) and diagnostics_row() (its values as one flat list of floats
+    in that order), as DirectHardware offers them; without them the loop flattens diagnostics()."""
+
     n_joints: int
 
     def start(self, t0: float) -> None:
@@ -85,6 +90,18 @@ def plant_diagnostics(state: PlantState) -> dict[str, np.ndarray | float]:
 _TIME_PREFIX = re.compile(r"^t = [-+0-9.eE]+ s: ")  # "t = 2 s: load change, ...": the event has its time
 
 
+def plant_diagnostics_layout(state: PlantState) -> dict[str, tuple[int, ...]]:
+    """plant_diagnostics' names and shapes, in the order of plant_diagnostics_row's values."""
+    n = len(state.q)
+    return {"q_true": (n,), "qdot_true": (n,), "qddot_true": (n,), "tau_d": (n,), **dict.fromkeys(state.extras, ())}
+
+
+def plant_diagnostics_row(state: PlantState) -> list[float]:
+    """plant_diagnostics' values as one flat list of floats (core.trace.Trace.record_row)."""
+    return [*state.q.tolist(), *state.qdot.tolist(), *state.qddot.tolist(), *state.tau_d.tolist(),
+            *state.extras.values()]
+
+
 def plant_events(messages: Iterable[PlantMessage]) -> list[Event]:
     """A plant FMU's logged events and warnings as run events, at the end of the step they came in."""
     return [Event(m.t_s, _TIME_PREFIX.sub("", m.text, count=1), m.severity) for m in messages]
@@ -92,8 +109,9 @@ def plant_events(messages: Iterable[PlantMessage]) -> list[Event]:
 
 def check_torque(tau: np.ndarray, t: float) -> None:
     """A non-finite torque never reaches the plant: it ends the run in the safe state."""
-    if not np.all(np.isfinite(tau)):
-        raise SafeStop(f"t = {t:.6f} s: the controller returned a non-finite torque {tau.tolist()}")
+    values = tau.tolist() if tau.__class__ is np.ndarray and tau.ndim == 1 else np.ravel(tau).tolist()
+    if not all(map(math.isfinite, values)):  # on floats: numpy's call costs more than the check at a few joints
+        raise SafeStop(f"t = {t:.6f} s: the controller returned a non-finite torque {values}")
 
 
 class DirectHardware:
@@ -175,6 +193,14 @@ class DirectHardware:
 
     def diagnostics(self) -> dict[str, np.ndarray | float]:
         return plant_diagnostics(self._state)
+
+    def diagnostics_layout(self) -> dict[str, tuple[int, ...]]:
+        """diagnostics()' names and shapes (the run loop's flat-row path)."""
+        return plant_diagnostics_layout(self._state)
+
+    def diagnostics_row(self) -> list[float]:
+        """diagnostics()' values, flat, in diagnostics_layout()'s order."""
+        return plant_diagnostics_row(self._state)
 
     def events(self) -> list[Event]:
         return plant_events(self.plant.take_messages())

@@ -12,7 +12,7 @@ from controller.base import Controller
 from controller.reference import Reference, ReferenceSample
 from core.events import Event
 from core.hardware import HardwareInterface, SafeStop
-from core.trace import APPLIED_TORQUE, Trace
+from core.trace import APPLIED_TORQUE, Shape, Trace
 
 
 @dataclass
@@ -37,7 +37,9 @@ def _check_signal_names(measured: dict, hardware: dict, controller: dict) -> Non
 class GridReference:
     """A reference evaluated vectorized on the loop's time grid t_k = t0 + k dt, a block of periods
     at a time (so memory does not grow with the run's length); calls at those instants are table
-    look-ups, calls elsewhere are passed through. block_s: simulated time (s) of one block."""
+    look-ups, calls elsewhere are passed through. block_s: simulated time (s) of one block.
+    sample_floats(t) gives the same values as plain floats (controller.reference.FloatSamples), the
+    last instant's kept: the controller and the loop share one look-up per period."""
 
     def __init__(self, reference: Reference, t0: float, period_s: float, n_steps: int, block_s: float = 2.0):
         self.n_joints = reference.n_joints
@@ -45,21 +47,104 @@ class GridReference:
         self._block_steps = max(1, min(n_steps, 1 << 16, round(block_s / period_s)))
         self._first = -1  # the grid index of the table's first row; none sampled yet
         self._table: ReferenceSample | None = None
+        self._floats: list[tuple[list[float], ...]] = []  # the table's rows as floats
+        self._last: tuple[float, tuple[list[float], ...]] | None = None  # (t, sample_floats(t))
+
+    def _grid_index(self, t: float) -> int | None:
+        """k if t is the grid instant t_k of a period of the run, else None."""
+        k = round((t - self._t0) / self._period_s)
+        if 0 <= k < self._n_steps and abs(self._t0 + k * self._period_s - t) <= 1e-9 * self._period_s:
+            return k
+        return None
 
     def _block(self, k: int) -> ReferenceSample:
         first = k - k % self._block_steps
         if first != self._first:
             grid = self._t0 + np.arange(first, min(first + self._block_steps, self._n_steps)) * self._period_s
             self._table, self._first = self._reference.sample_many(grid), first
+            self._floats = list(zip(*(field.tolist() for field in self._table)))
         return self._table
 
     def __call__(self, t: float) -> ReferenceSample:
-        k = round((t - self._t0) / self._period_s)
-        if 0 <= k < self._n_steps and abs(self._t0 + k * self._period_s - t) <= 1e-9 * self._period_s:
-            q, qd, qdd, qddd = self._block(k)
-            i = k - self._first
-            return ReferenceSample(q[i], qd[i], qdd[i], qddd[i])
-        return self._reference(t)
+        k = self._grid_index(t)
+        if k is None:
+            return self._reference(t)
+        q, qd, qdd, qddd = self._block(k)
+        i = k - self._first
+        return ReferenceSample(q[i], qd[i], qdd[i], qddd[i])
+
+    def sample_floats(self, t: float) -> tuple[list[float], list[float], list[float], list[float]]:
+        """(q, qd, qdd, qddd) at t (s), each a list of floats, one per joint."""
+        last = self._last
+        if last is not None and last[0] == t:
+            return last[1]
+        k = self._grid_index(t)
+        if k is None:
+            sample = tuple(field.tolist() for field in self._reference(t))
+        else:
+            self._block(k)
+            sample = self._floats[k - self._first]
+        self._last = (t, sample)
+        return sample
+
+
+class _SignalSource:
+    """The hardware's diagnostics or the controller's signals, for the trace: names and shapes fixed
+    at the first period, then each period's values as floats in that order. From the implementer's
+    own flat row where it offers one (layout(), row(): the optional fast path), else flattened from
+    its mapping (None for a period whose names are not the first period's)."""
+
+    def __init__(self, implementer: object, mapping: str, layout: str, row: str):
+        self._mapping = getattr(implementer, mapping)
+        self._layout = getattr(implementer, layout, None)
+        self._row = getattr(implementer, row, None) if self._layout is not None else None
+        self.layout: dict[str, Shape] = {}
+        self._values: list[float] | dict = []
+
+    def first(self) -> dict[str, Shape]:
+        if self._row is not None:
+            self.layout = dict(self._layout())
+        else:
+            self.layout = {name: np.shape(value) for name, value in self._mapping().items()}
+        return self.layout
+
+    def values(self) -> list[float] | None:
+        if self._row is not None:
+            self._values = self._row()
+            return self._values
+        self._values = mapping = self._mapping()
+        if mapping.keys() != self.layout.keys():
+            return None
+        row = []
+        for value in mapping.values():
+            if isinstance(value, np.ndarray):
+                row += value.ravel().tolist()
+            else:
+                row.append(value)
+        return row
+
+    def by_name(self) -> dict[str, np.ndarray | float]:
+        """The last period's values by name."""
+        if isinstance(self._values, dict):
+            return self._values
+        return _by_name(self._values, self.layout)
+
+
+def _by_name(row: list[float], layout: dict[str, Shape]) -> dict[str, np.ndarray | float]:
+    values, first = {}, 0
+    for name, shape in layout.items():
+        width = int(np.prod(shape, dtype=int))
+        values[name] = np.array(row[first:first + width]).reshape(shape) if shape else row[first]
+        first += width
+    return values
+
+
+def _float_samples(reference: Reference) -> Callable[[float], tuple[list[float], ...]]:
+    """reference.sample_floats where it offers it (GridReference), else its samples as floats."""
+    sample_floats = getattr(reference, "sample_floats", None)
+    if sample_floats is not None:
+        return sample_floats
+    return lambda t: tuple(field.tolist() for field in reference(t))
 
 
 def run_loop(controller: Controller, hardware: HardwareInterface, reference: Reference, period_s: float,
@@ -69,9 +154,16 @@ def run_loop(controller: Controller, hardware: HardwareInterface, reference: Ref
     diagnostics and the controller's signals. A SafeStop (from the hardware or the torque check)
     ends the run in the safe state with the trace kept up to the last complete period. Signals of
     the same name from the loop, the hardware and the controller are a SignalClash, raised at the
-    first period before any torque is written, the hardware stopped."""
+    first period before any torque is written, the hardware stopped.
+
+    Each period goes to the trace as one flat row of floats in the layout of the first period; a
+    period that does not fit it (a mapping with other names, an applied torque appearing or going)
+    is recorded by name instead."""
     trace = Trace(n_steps)
     result = RunResult(trace)
+    diagnostics = _SignalSource(hardware, "diagnostics", "diagnostics_layout", "diagnostics_row")
+    signals = _SignalSource(controller, "signals", "signal_layout", "signal_row")
+    desired_at = _float_samples(reference)
     hardware.start(t0)
     try:
         sample = hardware.read()
@@ -81,19 +173,30 @@ def run_loop(controller: Controller, hardware: HardwareInterface, reference: Ref
                 sample = hardware.read()
             t = sample.t
             tau = controller.step(t, sample.q, sample.qdot)
-            desired = reference(t)
-            values = {"t": t, "q": sample.q, "qdot": sample.qdot, "q_desired": desired.q,
-                      "qdot_desired": desired.qd, "tau": tau}
-            diagnostics, signals = hardware.diagnostics(), controller.signals()
+            qd, qd_dot = desired_at(t)[:2]
             if not k:  # the names are fixed from the first period on: none may overwrite another
-                _check_signal_names({**values, APPLIED_TORQUE: None}, diagnostics, signals)
-            values.update(diagnostics)
-            values.update(signals)
+                own = {"t": (), "q": sample.q.shape, "qdot": sample.qdot.shape, "q_desired": (len(qd),),
+                       "qdot_desired": (len(qd_dot),), "tau": np.shape(tau)}
+                _check_signal_names({**own, APPLIED_TORQUE: None}, diagnostics.first(), signals.first())
+            row = [t, *sample.q.tolist(), *sample.qdot.tolist(), *qd, *qd_dot, *tau.tolist()]
+            hardware_row, controller_row = diagnostics.values(), signals.values()
             hardware.write(tau)
             applied = hardware.applied()
-            if applied is not None:
-                values[APPLIED_TORQUE] = applied
-            trace.record(k, values)
+            if not k:
+                applied_layout = {} if applied is None else {APPLIED_TORQUE: applied.shape}
+                trace.declare({**own, **diagnostics.layout, **signals.layout, **applied_layout})
+            fits = hardware_row is not None and controller_row is not None and (applied is None) == (not applied_layout)
+            if fits:
+                try:
+                    trace.record_row(k, row + hardware_row + controller_row + ([] if applied is None else applied.tolist()))
+                except ValueError:  # a signal changed its size
+                    fits = False
+            if not fits:
+                values = {"t": t, "q": sample.q, "qdot": sample.qdot, "q_desired": np.array(qd),
+                          "qdot_desired": np.array(qd_dot), "tau": tau, **diagnostics.by_name(), **signals.by_name()}
+                if applied is not None:
+                    values[APPLIED_TORQUE] = applied
+                trace.record(k, values)
             if on_step is not None:
                 on_step(k)
     except SignalClash:
