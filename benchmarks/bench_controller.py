@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import os
 import statistics
 import sys
 import time
@@ -32,7 +33,7 @@ from controller.two_link import TwoLinkArm  # noqa: E402
 
 DT = 1e-3
 STEPS_PER_REPETITION = 100
-TARGET_N2_US = 20.0
+TARGET_N2_US = 8.0  # issue 16
 
 
 class ProtocolOnly:
@@ -126,7 +127,8 @@ def bench_two_joints(repetitions: int) -> None:
     fast = medians["Sofntsm, TwoLinkArm (float-terms fast path)"]
     verdict = "met" if fast <= TARGET_N2_US else "MISSED"
     print(f"  target: median <= {TARGET_N2_US:.0f} us: {verdict} ({fast:.2f} us); "
-          f"{medians['baseline: plain numpy transcription'] / fast:.1f}x faster than the baseline")
+          f"{medians['baseline: plain numpy transcription'] / fast:.1f}x faster than the baseline "
+          f"(step / baseline = {fast / medians['baseline: plain numpy transcription']:.3f})")
 
 
 def bench_six_joints(repetitions: int) -> None:
@@ -165,7 +167,8 @@ def main() -> None:
                         help=f"samples per candidate, each {STEPS_PER_REPETITION} steps")
     args = parser.parse_args()
     print(f"Python {sys.version.split()[0]}, numpy {np.__version__}; "
-          f"{args.repetitions} repetitions x {STEPS_PER_REPETITION} steps per candidate")
+          f"{args.repetitions} repetitions x {STEPS_PER_REPETITION} steps per candidate; "
+          f"load average {os.getloadavg()[0]:.2f}")
     bench_two_joints(args.repetitions)
     bench_six_joints(args.repetitions)
 

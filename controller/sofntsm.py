@@ -186,13 +186,11 @@ class Sofntsm(TrackingController):
         norm_sigma = math.hypot(*sigma)
         dt = self.period_s
         if norm_sigma >= self._epsilon:  # dead zone, (19)-(21)
+            v_hat = [v0 + dt * norm_sigma, v1 + dt * norm_sigma * norm_q, v2 + dt * norm_sigma * norm_qdot * norm_qdot]
             cap = self._v_hat_max
-            self._v_hat = [
-                min(v0 + dt * norm_sigma, cap),
-                min(v1 + dt * norm_sigma * norm_q, cap),
-                min(v2 + dt * norm_sigma * norm_qdot * norm_qdot, cap),
-            ]
-        self._tau = self._clamped([x + dt * y for x, y in zip(tau, tau_dot)])  # (12)
+            self._v_hat = v_hat if cap == math.inf else [min(v, cap) for v in v_hat]
+        tau_next = [x + dt * y for x, y in zip(tau, tau_dot)]  # (12)
+        self._tau = tau_next if self._tau_max is None else self._clamped(tau_next)
         self._last = (per_joint, sigma, qddot_l, v_hat_used, tau_dot)
         return np.array(tau)
 
@@ -218,7 +216,8 @@ class Sofntsm(TrackingController):
         return values
 
     def _reference_as_floats(self, t: float) -> tuple[list[float], ...]:
-        return tuple(field.tolist() for field in self.reference(t))
+        qd, qd_dot, qd_ddot, qd_dddot = self.reference(t)
+        return qd.tolist(), qd_dot.tolist(), qd_ddot.tolist(), qd_dddot.tolist()
 
     def _estimate_as_floats(self, qdot: list[float]) -> list[float]:
         return self._estimator.update(np.array(qdot)).tolist()

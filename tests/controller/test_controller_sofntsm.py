@@ -241,3 +241,18 @@ def signals_after_first_step(arm, q0, qdot0):
     controller.reset(0.0, q0, qdot0)
     controller.step(0.0, q0, qdot0)
     return controller.signals()["tau_dot"]
+
+
+def test_the_flat_signal_row_is_signals_in_the_layout_order():
+    """signal_row (what the run loop records) holds what signals() gives, name by name."""
+    reference = PaperReference()
+    controller = Sofntsm(TwoLinkArm.paper_nominal(), reference, SofntsmOptions(), DT)
+    q, qdot = np.array([0.2, 2.1]), np.array([0.0, -0.1])
+    controller.reset(0.0, q, qdot)
+    for k in range(3):
+        controller.step(k * DT, q + 1e-3 * k, qdot - 1e-2 * k)
+    signals, layout = controller.signals(), controller.signal_layout()
+    assert list(signals) == list(layout)
+    assert all(signals[name].shape == shape for name, shape in layout.items())
+    assert np.concatenate([signals[name] for name in layout]).tolist() == controller.signal_row()
+    np.testing.assert_array_equal(signals["e"], q + 2e-3 - reference(2 * DT).q)
