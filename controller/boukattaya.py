@@ -21,7 +21,7 @@ from controller import validation
 from controller.model import RobotModel
 from controller.reference import Reference
 from controller.terminal_sliding import sig
-from controller.tracking import TorqueClamp, TrackingController
+from controller.tracking import LastSignals, TorqueClamp, TrackingController
 
 
 @dataclass(frozen=True)
@@ -56,7 +56,7 @@ class BoukattayaOptions:
                            validation.float_tuple("torque_limit", self.torque_limit))
 
 
-class Boukattaya(TrackingController):
+class Boukattaya(LastSignals, TrackingController):
     """signals(), shape (n,) unless noted: e (rad), edot (rad/s), s of (25) (a sum of
     rad, rad^eta1 and (rad/s)^eta2 terms), a_hat (3,) as used in this step, tau_eq,
     tau_au, tau (N m)."""
@@ -101,6 +101,3 @@ class Boukattaya(TrackingController):
         self._a_hat = a_hat + self.period_s * self._lambdas * drive * np.array([1.0, norm_q, qdot_sq])
         self._last = dict(e=e, edot=edot, s=s, a_hat=a_hat, tau_eq=tau_eq, tau_au=tau_au)
         return tau
-
-    def signals(self) -> dict[str, np.ndarray]:
-        return {name: np.array(value) for name, value in self._last.items()}

@@ -14,7 +14,7 @@ import numpy as np
 from controller import validation
 from controller.model import RobotModel
 from controller.reference import Reference
-from controller.tracking import TorqueClamp, TrackingController
+from controller.tracking import LastSignals, TorqueClamp, TrackingController
 
 
 @dataclass(frozen=True)
@@ -31,7 +31,7 @@ class ComputedTorqueOptions:
             object.__setattr__(self, name, validation.float_tuple(name, getattr(self, name)))
 
 
-class ComputedTorque(TrackingController):
+class ComputedTorque(LastSignals, TrackingController):
     """signals(): e (rad), edot (rad/s), tau (N m), each shape (n,)."""
 
     def __init__(
@@ -58,6 +58,3 @@ class ComputedTorque(TrackingController):
         tau = self._clamp(self.model.M(q) @ command + self.model.h(q, qdot))
         self._last = dict(e=e, edot=edot)  # tau is what step returns: the loop records it
         return tau
-
-    def signals(self) -> dict[str, np.ndarray]:
-        return {name: np.array(value) for name, value in self._last.items()}

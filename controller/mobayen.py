@@ -23,7 +23,7 @@ from controller import validation
 from controller.model import RobotModel
 from controller.reference import Reference
 from controller.terminal_sliding import sig
-from controller.tracking import TorqueClamp, TrackingController
+from controller.tracking import LastSignals, TorqueClamp, TrackingController
 
 SlidingReading = Literal["per_joint", "scalar"]
 
@@ -58,7 +58,7 @@ class MobayenOptions:
         validation.choice("sliding", self.sliding, SlidingReading)
 
 
-class Mobayen(TrackingController):
+class Mobayen(LastSignals, TrackingController):
     """signals(), shape (n,) unless noted: e (rad), edot (rad/s), r (rad/s), w (the
     sliding vector the law acts on, rad/s), upsilon_a (rad/s^2), gamma_hat (1,), tau (N m).
     The integral states are those used in this step."""
@@ -107,6 +107,3 @@ class Mobayen(TrackingController):
         self._last = dict(e=e, edot=edot, r=r, w=w, upsilon_a=upsilon_a,
                           gamma_hat=np.array([gamma_hat]))
         return tau
-
-    def signals(self) -> dict[str, np.ndarray]:
-        return {name: np.array(value) for name, value in self._last.items()}

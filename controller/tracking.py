@@ -35,3 +35,22 @@ class TorqueClamp:
 
     def __call__(self, tau: np.ndarray) -> np.ndarray:
         return tau if self._limit is None else np.clip(tau, -self._limit, self._limit)
+
+
+class LastSignals:
+    """signals() and its flat row (the Controller protocol's optional signal_layout, signal_row)
+    from the arrays of the last step a controller keeps in self._last, by name."""
+
+    _last: dict[str, np.ndarray]
+
+    def signals(self) -> dict[str, np.ndarray]:
+        return {name: np.array(value) for name, value in self._last.items()}
+
+    def signal_layout(self) -> dict[str, tuple[int, ...]]:
+        return {name: np.shape(value) for name, value in self._last.items()}
+
+    def signal_row(self) -> list[float]:
+        row = []
+        for value in self._last.values():
+            row += value.tolist()
+        return row
