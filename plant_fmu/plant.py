@@ -82,8 +82,11 @@ def remove_stale_unzip_dirs() -> None:
 
 
 def _raw_function(dll: ctypes.CDLL, name: str):
-    """The FMI function name of the FMU's library as a new ctypes object: no argtypes, a status back."""
-    function = dll[name]  # indexing, unlike attribute access, makes a new object each time
+    """The FMI function name of the FMU's library as a new ctypes object: no argtypes, a status back.
+    Called through a PyDLL view of the same library, so the call keeps the GIL: a CDLL call releases
+    and re-takes it, and with any other thread alive (a bus's drives, python-can's) that hand-over
+    cost more than the few µs the step computes (a lockstep bus run's plant step: 36 µs, 7.9 direct)."""
+    function = ctypes.PyDLL(dll._name, handle=dll._handle)[name]
     function.restype = ctypes.c_int
     return function
 
