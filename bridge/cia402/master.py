@@ -159,16 +159,16 @@ class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
         self.kernel_filters = filter_to_ids(self.bus, self._wanted_ids)
         self._stopped = False
         self._started = True
+        # before the cyclic clocks start: in real time the collection first takes as long as the heap
+        # is big (650-800 ms in a process that ran the whole test suite), time no drive is to answer for
+        freeze_collector(collect=self.mode == "realtime")
         self._cyclic_start = time.monotonic()
         self._hb_reference = self._hb_checked = time.time()
         if self.mode == "realtime":
             # the first TPDOs get half a second (the SYNC task and the drives start up)
             first = time.monotonic() + max(0.0, 0.5 - self.config.timing.tpdo_missing_periods * self.period_s)
             self._tpdo_seen = dict.fromkeys(self._expected, first)
-            freeze_collector()
             self._start_sync_task()
-        else:  # the set-up's objects (canopen's object dictionaries) kept out of the run's collections
-            freeze_collector(collect=False)
 
     def _start_up(self, t0: float) -> None:
         """Every drive found, configured, started and enabled over SDO and NMT (canopen receiving)."""

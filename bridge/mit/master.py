@@ -143,8 +143,8 @@ class MitMaster(PlantSideViews):
             raise DriveSetupError(f"bringing up the drives on {self.bus_name} failed: {error}") from None
         self.times, self.traffic = CycleTimes(self.period_s), BusTraffic()  # the cyclic exchange's alone
         self._stopped = False
+        freeze_collector(collect=self.mode == "realtime")  # before the clocks start; lockstep: no pause
         self._cyclic_start = time.monotonic()
-        freeze_collector(collect=self.mode == "realtime")  # lockstep: no pause now, none in the run
         self._tick0 = time.time()
 
     def _special(self, j: int, data: bytes) -> can.Message:

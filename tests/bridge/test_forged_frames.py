@@ -319,3 +319,17 @@ def test_on_socketcan_the_master_filters_to_the_ids_it_uses(paper, config, monke
     assert result.safe_stop is None
     assert buses[0].filters == [{"can_id": cob, "can_mask": 0x7FF, "extended": False} for cob in sorted(ids)]
     assert report["kernel_filters"] == buses[0].filters
+
+
+
+def test_the_collection_before_a_real_time_run_is_not_counted_against_the_drives(paper, config, monkeypatch):
+    # a process that has run much before (the whole test suite) has a big heap: the full collection at
+    # the start of a real-time run took 650-800 ms there, and the first TPDOs' allowance ran out during it
+    import gc
+
+    monkeypatch.setattr(gc, "collect", lambda *args: time.sleep(0.8))
+    scenario = paper.with_duration(0.2)
+    tolerant = with_timing(config, tpdo_missing_periods=500, sync_missing_periods=500, rpdo_missing_periods=500)
+    with InProcessBus(scenario, tolerant, mode="realtime") as setup:
+        result = run(scenario, setup.master)
+    assert result.safe_stop is None and result.trace.length == scenario.n_steps
