@@ -7,7 +7,7 @@ like a sweep's, run on the chosen engine; a run that fails fails its trial.
 The trials live in Optuna's journal storage, OUT/optuna.journal (JournalStorage over a
 JournalFileBackend, one line per change, appended): a tuning killed at any moment goes on with
 --resume, keeping every trial it finished; a trial it had started is run again with the parameters
-it had drawn (one stopped before it had drawn them all draws the rest then). Each trial's
+it had drawn (one stopped before it had drawn them all draws the rest, as it would have). Each trial's
 parameters are drawn by a sampler seeded with the study's sampling.seed and the trial's number, so a resumed tuning draws what an uninterrupted one would have as long as
 NSGA-II is in its first generation (random draws); after it, the draws follow the trials told so
 far, as they do on another worker count. Writes trials.parquet, pareto.md and gains.toml
@@ -110,11 +110,17 @@ def tune(study_path: Path, trials: int, workers: int = 1, out_dir: Path | None =
         return trial.number, _suggest(study, trial)
 
     def redrawn(interrupted) -> tuple[int, tuple]:
-        """An interrupted trial's parameters: those it had drawn, the rest drawn now by the sampler it
-        was asked with (so one killed before its first draw draws what it would have)."""
+        """An interrupted trial's parameters: those it had drawn (a prefix of the axes), the rest drawn
+        now by the sampler it was asked with, after it has drawn the prefix again unused, so that in
+        NSGA-II's first generation the rest are what the uninterrupted trial would have drawn."""
         seed_sampler(interrupted.number)
         trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, interrupted.number)
-        return interrupted.number, _suggest(study, optuna.trial.Trial(search, trial_id))
+        trial = optuna.trial.Trial(search, trial_id)
+        for axis in study.axes:
+            if axis.key not in interrupted.params:
+                break
+            search.sampler.sample_independent(search, interrupted, axis.key, _distribution(optuna, axis))
+        return interrupted.number, _suggest(study, trial)
 
     def batches():
         interrupted = [t for t in search.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.RUNNING]
@@ -147,6 +153,11 @@ def tune(study_path: Path, trials: int, workers: int = 1, out_dir: Path | None =
     gains = write_gains(study, controller, base, rows, chosen, out_dir) if chosen is not None else None
     (out_dir / "pareto.md").write_text(pareto_markdown(study, rows, pareto, chosen, gains, out_dir))
     return TuneOutcome(out_dir, table, pareto, chosen, ran)
+
+
+def _distribution(optuna, axis):
+    """The distribution trial.suggest_float draws the axis from (_suggest)."""
+    return optuna.distributions.FloatDistribution(*axis.parameters, log=axis.kind == "log_uniform")
 
 
 def _suggest(study: Study, trial) -> tuple:

@@ -140,9 +140,10 @@ def test_a_killed_tuning_resumes_keeping_its_trials_up_to_the_total(tmp_path):
     assert whole.trials.equals(pq.read_table(out / "trials.parquet"))
 
 
-def test_a_trial_stopped_before_its_first_draw_draws_on_resume_what_it_would_have(tmp_path):
-    # the kill's narrow window between Optuna's ask and the first suggest: the journal holds a RUNNING
-    # trial with no parameters (made here as the tuning would, with the sampler it seeds per trial)
+@pytest.mark.parametrize("drawn", [0, 1], ids=["before its first draw", "between its draws"])
+def test_a_trial_stopped_before_it_had_drawn_all_draws_on_resume_what_it_would_have(tmp_path, drawn):
+    # the kill's narrow windows after Optuna's ask: the journal holds a RUNNING trial with none or
+    # some of its parameters (made here as the tuning would, with the sampler it seeds per trial)
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
@@ -154,7 +155,10 @@ def test_a_trial_stopped_before_its_first_draw_draws_on_resume_what_it_would_hav
     tune(study, 2, workers=1, out_dir=out)
     search = optuna.load_study(study_name="study", storage=JournalStorage(JournalFileBackend(str(out / "optuna.journal"))))
     search.sampler = optuna.samplers.NSGAIISampler(seed=4 * SEED_STRIDE + 2)
-    assert search.ask().number == 2 and search.trials[2].params == {}
+    trial = search.ask()
+    if drawn:  # alpha drawn, beta not
+        trial.suggest_float("controllers.sofntsm.alpha", 2.0, 10.0)
+    assert trial.number == 2 and len(search.trials[2].params) == drawn
     resumed = tune(study, 4, workers=1, out_dir=out, resume=True)
     whole = tune(study, 4, workers=1, out_dir=tmp_path / "whole")
     assert [row["state"] for row in resumed.trials.to_pylist()] == ["complete"] * 4
