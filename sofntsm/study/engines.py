@@ -132,7 +132,11 @@ def _dask_local_cluster(workers: int):
     import dask
     from distributed import LocalCluster
 
-    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
+    # allowed-failures 0: a task whose worker dies is given up on at once and its jobs are sent again
+    # alone, each once (as on Ray); Dask's default of 3 retried a chunk with a job that kills its
+    # worker on three more workers, each restarted by its nanny (8 worker deaths for one bad job)
+    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0,
+                          "distributed.scheduler.allowed-failures": 0}):
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                             dashboard_address=None, silence_logs=logging.ERROR)
 
@@ -160,10 +164,9 @@ def worker_died(job: Job) -> dict:
 def _dask(jobs: list[Job], workers: int, address: str | None, function: Callable[[Job], dict] = run_job,
           chunk: int | None = None) -> Iterator[tuple[int, dict]]:
     """The jobs in chunks (study.chunks), `chunk` jobs a task or as many as fit the cluster's threads.
-    A worker that dies has its task retried on another (Dask's allowed-failures): a task that shared
-    the worker with the one that kills it counts those deaths too, so a chunk Dask gives up on has
-    each of its jobs submitted once more alone, and a job that kills that one too is recorded as
-    failed. The local cluster's scheduler gives a worker no more tasks than it has threads
+    A task whose worker dies is given up on (KilledWorker; on the local cluster at the first death,
+    a remote scheduler after its own allowed-failures) and each of its jobs is submitted once more
+    alone; a job that kills that one too is recorded as failed. The local cluster's scheduler gives a worker no more tasks than it has threads
     (worker-saturation 1), so none share."""
     import distributed
     from distributed import Client, as_completed

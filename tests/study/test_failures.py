@@ -78,6 +78,28 @@ def test_a_run_that_kills_its_worker_process_is_recorded_and_the_others_complete
     assert all(results[i]["echo"] == f"k{i}" and results[i]["error"] is None for i in range(7) if i != 3)
 
 
+@pytest.mark.parametrize("engine, workers, chunk", [("local", 2, None), ("dask", 2, 3), ("ray", 2, 3)])
+def test_a_job_that_kills_its_worker_is_tried_twice_in_all(engine, workers, chunk, tmp_path):
+    """Once in its chunk, once alone: not again on every worker a nanny restarts (with Dask's
+    default allowed-failures of 3 the chunk was retried three more times first)."""
+    from sofntsm.study import engines
+    from sofntsm.study.job import Job
+    from tests.study.crashing import run_or_die
+
+    tries = tmp_path / "tries.txt"
+    jobs = [Job(f"k{i}", str(tries) if i == 1 else f"p{i}.toml", "die-counted" if i == 1 else "sofntsm",
+                ("iae",)) for i in range(4)]
+    if engine == "local":
+        results = dict(engines._local(jobs, workers, function=run_or_die))
+    else:
+        run = engines._dask if engine == "dask" else engines._ray
+        results = dict(run(jobs, workers, None, function=run_or_die, chunk=chunk))
+    assert results[1]["error"] == f"the worker process died running {tries} with die-counted"
+    pids = tries.read_text().split()
+    assert len(pids) == 2, pids
+    assert all(results[i]["echo"] == f"k{i}" for i in (0, 2, 3))
+
+
 def test_a_missing_base_scenario_names_the_study_key(tmp_path):
     study = write_study(tmp_path, "", scenario="no_such_scenario.toml")
     result = sofntsm("sweep", str(study), "--out", str(tmp_path / "out"))
