@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import hashlib
 import uuid
-from xml.sax.saxutils import quoteattr
 
 from .variables import Variable, read_variables
 
@@ -20,6 +19,22 @@ def instantiation_token(sources: dict[str, bytes]) -> str:
     """A GUID tied to the sources, so a binary built from other sources is refused at instantiation."""
     digest = hashlib.sha256(b"".join(name.encode() + content for name, content in sorted(sources.items())))
     return "{" + str(uuid.UUID(bytes=digest.digest()[:16])) + "}"
+
+
+# xml.sax.saxutils.quoteattr's escapes, here because importing xml.sax.saxutils pulls in urllib,
+# http and ssl (some 15 ms in every run that checks the FMU is up to date)
+_ATTRIBUTE_ESCAPES = str.maketrans({"&": "&amp;", "<": "&lt;", ">": "&gt;", "\n": "&#10;", "\r": "&#13;", "\t": "&#9;"})
+
+
+def quoteattr(text: str) -> str:
+    """text as a quoted XML attribute value, as xml.sax.saxutils.quoteattr gives it: in double quotes,
+    or single ones if it holds a double quote but no single one, else with &quot;."""
+    text = text.translate(_ATTRIBUTE_ESCAPES)
+    if '"' not in text:
+        return f'"{text}"'
+    if "'" not in text:
+        return f"'{text}'"
+    return '"' + text.replace('"', "&quot;") + '"'
 
 
 def _attrs(**values: object) -> str:

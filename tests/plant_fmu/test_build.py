@@ -40,3 +40,13 @@ def test_rebuilds_only_when_sources_change(tmp_path):
 def test_unknown_fmi_version_is_refused(tmp_path):
     with pytest.raises(ValueError, match="FMI version must be 2 or 3"):
         build_fmu(1, tmp_path / "arm.fmu")
+
+
+@pytest.mark.parametrize("text", ["plain", "a < b & c > d", 'say "hi"', "it's", "both \" and '", "tab\tnew\nline\rend",
+                                  "&amp; already", ""])
+def test_attributes_are_quoted_as_saxutils_quotes_them(text):
+    from xml.sax.saxutils import quoteattr as sax_quoteattr
+
+    from plant_fmu.model_description import quoteattr
+
+    assert quoteattr(text) == sax_quoteattr(text)
