@@ -5,7 +5,10 @@ torque). Errors are SpecErrors naming the key (bridge.drive_config adds the file
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
+import os
+import pickle
 import stat
 import struct
 from collections.abc import Sequence
@@ -108,11 +111,33 @@ def _canopen_warnings():
         logger.propagate = propagate
 
 
+def object_dictionary(eds_path: Path, node_id: int):
+    """A canopen ObjectDictionary of the EDS for node node_id, of the caller's own (a node may change
+    it): the EDS is parsed once per version of the file (path, inode, size, modification time) and
+    node id, and each call unpickles that parse (some 0.2 ms, a parse some 4 ms: a bus run needs the
+    EDS of each node for its check, the master and the virtual drives)."""
+    return pickle.loads(_parsed_eds(eds_path, node_id)[0])
+
+
+def _parsed_eds(eds_path: Path, node_id: int) -> tuple[bytes, tuple[str, ...]]:
+    """(the pickled ObjectDictionary, what canopen warned of while parsing); canopen's exceptions pass."""
+    info = os.stat(eds_path)
+    return _parse_eds(str(eds_path), info.st_ino, info.st_size, info.st_mtime_ns, node_id)
+
+
+@functools.lru_cache(maxsize=32)
+def _parse_eds(eds_path: str, _inode: int, _size: int, _mtime_ns: int, node_id: int) -> tuple[bytes, tuple[str, ...]]:
+    import canopen
+
+    with _canopen_warnings() as warnings:
+        od = canopen.import_od(eds_path, node_id)
+    return pickle.dumps(od), tuple(warnings)
+
+
 def check_eds(eds_path: Path, node_id: int) -> None:
     """The EDS is a regular file canopen reads, with every object the master configures and the PDOs
     carry (profile), those of a PDO of a type a frame can pack; else SpecError on `eds`, naming the EDS.
     Checked when the drive file is read, so that no start-up meets a broken object dictionary."""
-    import canopen
     from canopen.objectdictionary import ODVariable
 
     from bridge.cia402 import profile
@@ -127,12 +152,12 @@ def check_eds(eds_path: Path, node_id: int) -> None:
         raise SpecError("eds", f"{eds_path}: is not a regular file (a folder, FIFO or device)")
     if info.st_size > MAX_EDS_BYTES:
         raise SpecError("eds", f"{eds_path}: is {info.st_size} bytes, more than an EDS may be ({MAX_EDS_BYTES})")
-    with _canopen_warnings() as warnings:
-        try:
-            od = canopen.import_od(str(eds_path), node_id)
-        except Exception as error:  # canopen's parser raises what configparser, int() and its own checks raise
-            first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-            raise SpecError("eds", f"{eds_path}: not a readable EDS ({type(error).__name__}: {first})") from None
+    try:
+        pickled, warnings = _parsed_eds(eds_path, node_id)
+    except Exception as error:  # canopen's parser raises what configparser, int() and its own checks raise
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise SpecError("eds", f"{eds_path}: not a readable EDS ({type(error).__name__}: {first})") from None
+    od = pickle.loads(pickled)
     if warnings:  # e.g. no [DeviceInfo]: the file is no EDS, though canopen reads on
         raise SpecError("eds", f"{eds_path}: not a valid EDS ({warnings[0]})")
     pdo_objects = {index for layout in (profile.TPDO_LAYOUT, profile.RPDO_LAYOUT) for objects in layout.values()

@@ -35,7 +35,7 @@ from bridge.cia402 import cob_ids
 from bridge.cia402 import profile as cia402
 from bridge.cia402.codec import Cia402Codec
 from bridge.cia402.cob_ids import count_unhandled
-from bridge.cia402.config import Cia402Config as DriveConfig
+from bridge.cia402.config import Cia402Config as DriveConfig, object_dictionary
 from bridge.cia402.drive_cycle import DriveCycle
 from bridge.cia402.drive_nmt import DriveNmt
 from bridge.cia402.drive_objects import DriveObjects
@@ -103,7 +103,7 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
         self.network = _RecordingNetwork(bus, self.sent)  # no connect(): poll() feeds it
         self.joints: list[_Joint] = []
         for j, drive in enumerate(config.joints):
-            node = canopen.LocalNode(drive.node_id, canopen.import_od(str(config.eds_path), drive.node_id))
+            node = canopen.LocalNode(drive.node_id, object_dictionary(config.eds_path, drive.node_id))
             node.set_data(cia402.RATED_TORQUE, 0, struct.pack("<L", drive.rated_torque_mnm))  # motor data
             default_max = node.object_dictionary[cia402.MAX_TORQUE].default
             # the drive's peak torque bounds 0x6072 (drive_objects), its power-on value too

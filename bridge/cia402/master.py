@@ -42,7 +42,7 @@ from bridge.busload import CycleLoad, check_bus_load, cycle_load
 from bridge.cia402 import cob_ids
 from bridge.cia402 import profile as cia402
 from bridge.cia402.codec import Cia402Codec
-from bridge.cia402.config import Cia402Config as DriveConfig
+from bridge.cia402.config import Cia402Config as DriveConfig, object_dictionary
 from bridge.cia402.cyclic import ECHOES_KEPT, CyclicExchange, sync_frames
 from bridge.cia402.pdo import PdoLayout, cycle_frame_lengths
 from bridge.cia402.plausibility import Plausibility
@@ -88,7 +88,7 @@ class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
         self.network = canopen.Network(bus)  # no connect(): a Notifier runs only during start()
         self.nodes: list[canopen.RemoteNode] = []
         for joint in config.joints:
-            node = self.network.add_node(joint.node_id, canopen.import_od(str(config.eds_path), joint.node_id))
+            node = self.network.add_node(joint.node_id, object_dictionary(config.eds_path, joint.node_id))
             node.sdo.RESPONSE_TIMEOUT = config.timing.sdo_timeout_ms / 1e3
             self.nodes.append(node)
         self.cycle_load: CycleLoad = cycle_load(cycle_frame_lengths(config, self.nodes[0].object_dictionary), period_s, config.bitrate,

@@ -97,3 +97,33 @@ def test_a_drive_that_refuses_an_object_at_start_up_is_named(paper, config):
     message = str(caught.value)
     assert message.startswith("joint 'elbow' (node 2) refused writing 0x6072 (max torque, per mille) = "), message
     assert "0x06020000" in message  # the abort code: object does not exist
+
+
+def test_an_eds_is_refused_again_when_read_again_and_read_anew_when_it_changes(tmp_path, capsys):
+    """The EDS's parse is kept per version of the file: a bad one stays refused (its warnings kept with
+    it), a good one written over it is read anew, and a bad one over that is refused again."""
+    eds = tmp_path / "drive.eds"
+    drives = _drive_file(tmp_path, eds)
+    for content, code in ((b"", EXIT_BAD_INPUT), (b"", EXIT_BAD_INPUT), (EDS, EXIT_OK), (_without(cia402.STATUSWORD),
+                                                                                          EXIT_BAD_INPUT)):
+        eds.write_bytes(content)
+        assert _run(tmp_path, drives) == code, capsys.readouterr().err
+        capsys.readouterr()
+
+
+def test_a_bus_run_parses_each_nodes_eds_once_and_its_nodes_get_their_own(paper, config, monkeypatch):
+    import canopen
+
+    from bridge.cia402.config import _parse_eds
+
+    parses = []
+    import_od = canopen.import_od
+    monkeypatch.setattr(canopen, "import_od", lambda *args: parses.append(args) or import_od(*args))
+    _parse_eds.cache_clear()
+    with InProcessBus(paper, config) as setup:
+        master_od = setup.master.nodes[1].object_dictionary
+        drive_od = setup.drives.joints[1].node.object_dictionary
+    assert len(parses) == len(config.joints), parses  # the master and the drives share a node's parse
+    assert master_od is not drive_od and cia402.MAX_TORQUE in master_od
+    del drive_od[cia402.MAX_TORQUE]
+    assert cia402.MAX_TORQUE in master_od
