@@ -54,7 +54,9 @@ def percentiles_us(values_s) -> dict[str, float]:
     values = np.asarray(values_s, dtype=float)
     if values.size == 0:
         return {}
-    p50, p99 = np.percentile(values, [50, 99])
+    # np.percentile's linear interpolation between the sorted values, without np.percentile: it
+    # imports numpy.ma (some 10 ms of every bus run's start)
+    p50, p99 = np.interp(np.array([0.50, 0.99]) * (values.size - 1), np.arange(values.size), np.sort(values))
     return {"p50_us": p50 * 1e6, "p99_us": p99 * 1e6, "max_us": values.max() * 1e6}
 
 
