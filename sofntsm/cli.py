@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     from controller.registry import CONTROLLERS
     from sofntsm import fmu_commands
     from sofntsm.bus_commands import control_command, drive_command
-    from sofntsm.run_commands import compare_command, run_command
+    from sofntsm.run_commands import compare_command, run_command, run_imports
     from sofntsm.study import cli as study_cli
 
     parser = argparse.ArgumentParser(prog="sofntsm", description=__doc__, epilog=EXIT_CODES_HELP)
@@ -84,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--controller", choices=tuple(CONTROLLERS), help="controller (default: the scenario's)")
     _output_options(run, "runs/SCENARIO/CONTROLLER")
     _bus_options(run, in_process=True)
-    run.set_defaults(handler=run_command)
+    run.set_defaults(handler=run_command, imports=run_imports)
 
     compare = commands.add_parser("compare", help="run a scenario with several controllers; print Table 4")
     _scenario_options(compare)
@@ -94,7 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "with the relative difference (and put it in the folder's report)")
     _output_options(compare, "runs/SCENARIO/compare")
     _bus_options(compare, in_process=True)
-    compare.set_defaults(handler=compare_command)
+    compare.set_defaults(handler=compare_command, imports=run_imports)
 
     drive = commands.add_parser("drive", help="plant side: the virtual CiA 402 drives around the plant FMU")
     _scenario_options(drive, duration=False)
@@ -167,6 +167,8 @@ def _main(argv: list[str], own_process: bool = False) -> int:
         try:
             with imports_uncollected() if own_process else contextlib.nullcontext():
                 args = build_parser().parse_args(argv)
+                if own_process and getattr(args, "imports", None) is not None:
+                    args.imports(args)  # the command's modules, with the parser's
         except KeyboardInterrupt:
             return fail(argv[0] if argv else "", "interrupted", EXIT_INTERRUPTED)
         if handler is not None:

@@ -12,6 +12,18 @@ from sofntsm.cli_common import (DIRECT, EXIT_OK, EXIT_SAFE_STOP, VIRTUAL, check_
                                 load_run_scenario, progress, report_run, tracing)
 
 
+def run_imports(args: argparse.Namespace) -> None:
+    """The modules a run or comparison imports, imported while the parser's are (cli_common's
+    imports_uncollected: without the garbage collector, then frozen): imported later, during the
+    set-up, they cost the collector's scans of all they create (some 20 ms of the main command)."""
+    import core.scenario  # noqa: F401
+    import sofntsm.run  # noqa: F401
+    import sofntsm.trace_writer  # noqa: F401
+
+    if args.bus != DIRECT:
+        import bridge.multibus_inprocess  # noqa: F401  (bridge.inprocess, python-can)
+
+
 def _execute(args: argparse.Namespace, scenario, controller: str, on_step, plant=None, can_log: Path | None = None):
     from sofntsm.run import run_direct, run_on_bus
 

@@ -104,3 +104,38 @@ def test_a_callers_main_freezes_nothing(tmp_path):
     frozen = gc.get_freeze_count()
     assert main(["report", str(tmp_path)]) == EXIT_BAD_INPUT  # not a run folder: the parser did run
     assert gc.isenabled() and gc.get_freeze_count() == frozen
+
+
+def test_a_command_lines_run_modules_are_imported_with_the_parsers(tmp_path):
+    """In its own process a bus run's modules (python-can, the in-process bus) are imported before the
+    handler runs, inside the parser's collector-free window (the set-up's collections then scan only
+    what the set-up makes); a direct run's leave the bus out."""
+    for bus, expected in (("virtual", "True True"), ("direct", "True False")):
+        result = probe(f"""
+            import sys
+            import sofntsm.run_commands as commands
+            from sofntsm import cli
+
+            def handler(args):
+                print('sofntsm.run' in sys.modules, 'bridge.multibus_inprocess' in sys.modules)
+                return 0
+
+            commands.run_command = handler
+            sys.exit(cli._main(['run', {str(PAPER)!r}, '--bus', {bus!r}, '--out', {str(tmp_path / bus)!r}], True))
+            """)
+        assert result.returncode == 0, result.stderr
+        assert result.stdout.strip() == expected, (bus, result.stdout)
+
+
+def test_the_run_process_leaves_out_what_it_does_not_need(tmp_path):
+    """Imports a bus run once paid for nothing: urllib and http (xml.sax.saxutils, for quoting the
+    model description's attributes), numpy.ma (np.percentile of the bus timing)."""
+    result = probe(f"""
+        import sys
+        from sofntsm.cli import main
+        code = main(['run', {str(PAPER)!r}, '--duration', '0.05', '--rerun', 'none', '--out', {str(tmp_path / 'run')!r}])
+        print(sorted(m for m in ('urllib.request', 'http.client', 'xml.sax', 'numpy.ma') if m in sys.modules))
+        sys.exit(code)
+        """)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().splitlines()[-1] == "[]"
