@@ -10,6 +10,7 @@ import shutil
 import subprocess
 import tempfile
 import zipfile
+import zlib
 from pathlib import Path
 
 import fmpy
@@ -71,13 +72,19 @@ def binary_path_in_fmu(fmi_version: int, model_identifier: str = md.MODEL_IDENTI
 
 
 def archive_matches(fmu_path: Path, files: dict[str, bytes], binary: str) -> bool:
-    """True when the FMU at fmu_path holds exactly these files and the binary (a path inside it)."""
+    """True when the FMU at fmu_path holds exactly these files and the binary (a path inside it).
+    A file is compared by its size and CRC-32 in the archive's directory, not decompressed: every
+    run checks its FMU so, and a source edited since the build changes them."""
     try:
         with zipfile.ZipFile(fmu_path) as archive:
-            names = set(archive.namelist())
-            if binary not in names:
+            infos = {info.filename: info for info in archive.infolist()}
+            if binary not in infos:
                 return False
-            return all(name in names and archive.read(name) == content for name, content in files.items())
+            for name, content in files.items():
+                info = infos.get(name)
+                if info is None or info.file_size != len(content) or info.CRC != zlib.crc32(content):
+                    return False
+            return True
     except (OSError, zipfile.BadZipFile):
         return False
 

@@ -50,3 +50,24 @@ def test_attributes_are_quoted_as_saxutils_quotes_them(text):
     from plant_fmu.model_description import quoteattr
 
     assert quoteattr(text) == sax_quoteattr(text)
+
+
+def test_an_fmu_with_a_file_of_the_same_size_but_other_bytes_is_stale(tmp_path):
+    """The check compares sizes and CRC-32s from the archive's directory: an edit that keeps a file's
+    length (a digit changed) still makes the FMU stale, and so does a missing file."""
+    path = build_fmu(3, tmp_path / "arm.fmu")
+    for name, change in (("sources/two_link_arm.c", lambda content: content.replace(b"0", b"1", 1)),
+                         ("modelDescription.xml", lambda content: content.replace(b"9.81", b"9.82", 1)),
+                         ("sources/model.h", None)):
+        edited = tmp_path / f"edited-{name.replace('/', '-')}.fmu"
+        with zipfile.ZipFile(path) as source, zipfile.ZipFile(edited, "w") as target:
+            for item in source.infolist():
+                content = source.read(item)
+                if item.filename == name:
+                    if change is None:
+                        continue
+                    content = change(content)
+                    assert len(content) == item.file_size and content != source.read(item)
+                target.writestr(item, content)
+        assert not is_up_to_date(edited, 3), name
+    assert is_up_to_date(path, 3)
