@@ -17,8 +17,6 @@ import os
 import sys
 from collections import deque
 from collections.abc import Callable, Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 
 from sofntsm.study.chunks import chunk_size, chunks, run_chunk
@@ -54,6 +52,10 @@ def _local(jobs: list[Job], workers: int, function: Callable[[Job], dict] = run_
     A worker process that dies (a crash in the FMU's C code, the OOM killer) breaks the whole pool:
     the runs then in flight are suspects, run again one at a time in a new pool; the one that breaks
     it alone is recorded as failed, the others get their results, and the study goes on."""
+    # here, not at the top: the parser of every command imports this module (its ENGINES)
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
     # one thread of BLAS per run, as Dask's nanny and Ray set for their workers: OpenBLAS's own
     # threads on top of the pool's processes only compete for the cores (on a loaded 2-core machine 2
     # workers ran slower than 1); set before the fork server starts (the workers inherit it); a user's wins

@@ -129,12 +129,14 @@ def test_a_command_lines_run_modules_are_imported_with_the_parsers(tmp_path):
 
 def test_the_run_process_leaves_out_what_it_does_not_need(tmp_path):
     """Imports a bus run once paid for nothing: urllib and http (xml.sax.saxutils, for quoting the
-    model description's attributes), numpy.ma (np.percentile of the bus timing)."""
+    model description's attributes), numpy.ma (np.percentile of the bus timing), concurrent.futures'
+    process pool (the study engines', imported by the parser)."""
     result = probe(f"""
         import sys
         from sofntsm.cli import main
         code = main(['run', {str(PAPER)!r}, '--duration', '0.05', '--rerun', 'none', '--out', {str(tmp_path / 'run')!r}])
-        print(sorted(m for m in ('urllib.request', 'http.client', 'xml.sax', 'numpy.ma') if m in sys.modules))
+        print(sorted(m for m in ('urllib.request', 'http.client', 'xml.sax', 'numpy.ma', 'concurrent.futures.process')
+                     if m in sys.modules))
         sys.exit(code)
         """)
     assert result.returncode == 0, result.stderr
