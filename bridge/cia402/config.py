@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import io
+import locale
 import logging
-import os
 import pickle
 import stat
 import struct
@@ -113,24 +114,28 @@ def _canopen_warnings():
 
 def object_dictionary(eds_path: Path, node_id: int):
     """A canopen ObjectDictionary of the EDS for node node_id, of the caller's own (a node may change
-    it): the EDS is parsed once per version of the file (path, inode, size, modification time) and
-    node id, and each call unpickles that parse (some 0.2 ms, a parse some 4 ms: a bus run needs the
-    EDS of each node for its check, the master and the virtual drives)."""
+    it): each content of the file is parsed once per node id, and each call unpickles that parse
+    (some 0.2 ms, a parse some 4 ms: a bus run needs the EDS of each node for its check, the master
+    and the virtual drives)."""
     return pickle.loads(_parsed_eds(eds_path, node_id)[0])
 
 
 def _parsed_eds(eds_path: Path, node_id: int) -> tuple[bytes, tuple[str, ...]]:
-    """(the pickled ObjectDictionary, what canopen warned of while parsing); canopen's exceptions pass."""
-    info = os.stat(eds_path)
-    return _parse_eds(str(eds_path), info.st_ino, info.st_size, info.st_mtime_ns, node_id)
+    """(the pickled ObjectDictionary, what canopen warned of while parsing); canopen's exceptions pass.
+    Keyed by the file's bytes, not its modification time (a file rewritten within the clock's tick
+    keeps its time)."""
+    return _parse_eds(str(eds_path), Path(eds_path).read_bytes(), node_id)
 
 
-@functools.lru_cache(maxsize=32)
-def _parse_eds(eds_path: str, _inode: int, _size: int, _mtime_ns: int, node_id: int) -> tuple[bytes, tuple[str, ...]]:
+@functools.lru_cache(maxsize=16)
+def _parse_eds(eds_path: str, content: bytes, node_id: int) -> tuple[bytes, tuple[str, ...]]:
     import canopen
 
+    # as canopen's open(eds_path) would read it: the locale's encoding, universal newlines
+    source = io.StringIO(content.decode(locale.getpreferredencoding(False)), newline=None)
+    source.name = eds_path  # canopen tells the format by the name's suffix
     with _canopen_warnings() as warnings:
-        od = canopen.import_od(eds_path, node_id)
+        od = canopen.import_od(source, node_id)
     return pickle.dumps(od), tuple(warnings)
 
 

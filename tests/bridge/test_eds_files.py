@@ -127,3 +127,22 @@ def test_a_bus_run_parses_each_nodes_eds_once_and_its_nodes_get_their_own(paper,
     assert master_od is not drive_od and cia402.MAX_TORQUE in master_od
     del drive_od[cia402.MAX_TORQUE]
     assert cia402.MAX_TORQUE in master_od
+
+
+def test_an_eds_rewritten_at_once_with_as_many_bytes_is_read_anew(tmp_path):
+    """The parse is kept by the file's content: a rewrite within the clock's tick, of the same size
+    (same inode, size and modification time), is not taken for the file read before."""
+    from bridge.drive_config import DriveConfigError, load_drive_config
+
+    eds = tmp_path / "drive.eds"
+    drives = _drive_file(tmp_path, eds)
+    eds.write_bytes(EDS)
+    load_drive_config(drives)
+    read = eds.stat()
+    broken = EDS.replace(b"DataType=0x0003", b"DataType=zzzzzz", 1)
+    assert len(broken) == len(EDS) and broken != EDS
+    eds.write_bytes(broken)
+    os.utime(eds, ns=(read.st_atime_ns, read.st_mtime_ns))  # as a rewrite within the same tick leaves it
+    assert (eds.stat().st_ino, eds.stat().st_mtime_ns) == (read.st_ino, read.st_mtime_ns)
+    with pytest.raises(DriveConfigError, match="not a readable EDS"):
+        load_drive_config(drives)
