@@ -46,8 +46,11 @@ class BackwardDifference:
 
     def update_floats(self, qdot: list[float]) -> list[float]:
         """update() on plain floats, one per joint (what a controller on floats calls)."""
-        dt = self.period_s
-        difference = [(x - x_previous) / dt for x, x_previous in zip(qdot, self._previous)]
+        dt, previous = self.period_s, self._previous
+        if len(qdot) == 2:  # unrolled: at two joints a comprehension costs more than the arithmetic
+            difference = [(qdot[0] - previous[0]) / dt, (qdot[1] - previous[1]) / dt]
+        else:
+            difference = [(x - x_previous) / dt for x, x_previous in zip(qdot, previous)]
         self._previous = qdot
         if self.time_constant_s:
             blend = self._blend

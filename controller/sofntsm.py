@@ -189,7 +189,10 @@ class Sofntsm(TrackingController):
             v_hat = [v0 + dt * norm_sigma, v1 + dt * norm_sigma * norm_q, v2 + dt * norm_sigma * norm_qdot * norm_qdot]
             cap = self._v_hat_max
             self._v_hat = v_hat if cap == math.inf else [min(v, cap) for v in v_hat]
-        tau_next = [x + dt * y for x, y in zip(tau, tau_dot)]  # (12)
+        if len(tau) == 2:  # (12), unrolled: at two joints a comprehension costs more than the arithmetic
+            tau_next = [tau[0] + dt * tau_dot[0], tau[1] + dt * tau_dot[1]]
+        else:
+            tau_next = [x + dt * y for x, y in zip(tau, tau_dot)]  # (12)
         self._tau = tau_next if self._tau_max is None else self._clamped(tau_next)
         self._last = (per_joint, sigma, qddot_l, v_hat_used, tau_dot)
         return np.array(tau)
@@ -243,7 +246,6 @@ def _torque_rate_from_terms(terms: tuple[float, ...], tau: list[float], w: list[
     """_torque_rate from FloatTerms.terms on floats: M0^-1 (tau - h0) in closed form for two joints
     (where a loop would cost more than the arithmetic), by Cholesky for any other n."""
     n = len(tau)
-    packed = n * (n + 1) // 2
     if n == 2:
         m11, m12, m22, h1, h2, md11, md12, md22, hd1, hd2 = terms
         r1, r2 = tau[0] - h1, tau[1] - h2
@@ -254,6 +256,7 @@ def _torque_rate_from_terms(terms: tuple[float, ...], tau: list[float], w: list[
             hd1 + md11 * a1 + md12 * a2 + m11 * w1 + m12 * w2,
             hd2 + md12 * a1 + md22 * a2 + m12 * w1 + m22 * w2,
         ]
+    packed = n * (n + 1) // 2
     inertia = _unpacked(terms[:packed], n)
     h = terms[packed:packed + n]
     inertia_rate = _unpacked(terms[packed + n:2 * packed + n], n)

@@ -16,6 +16,7 @@ from core.events import Event
 from core.measurement import MeasurementStage
 
 Actuation = Literal["immediate", "next_period"]
+_FLOAT64 = np.dtype(float)
 
 
 class JointSample(NamedTuple):
@@ -141,6 +142,7 @@ class DirectHardware:
         self.measurement = measurement
         self.torque_limit_nm = None if torque_limit_nm is None else np.asarray(torque_limit_nm, dtype=float)
         self.actuation = actuation
+        self._immediate = actuation == "immediate"
         self.n_joints = plant.n_joints
         self.clamped_commands = 0  # commands beyond the torque limit, clamped
         self._t0 = 0.0
@@ -157,19 +159,18 @@ class DirectHardware:
         self._applied = np.zeros(self.n_joints)
         self.clamped_commands = 0
 
-    def _t(self) -> float:
-        return self._t0 + self._k * self.period_s  # never accumulated: t_k = t0 + k dt
-
     def read(self) -> JointSample:
-        t = self._t()
-        q, qdot = self.measurement(t, self._state.q, self._state.qdot)
+        t = self._t0 + self._k * self.period_s  # never accumulated: t_k = t0 + k dt
+        state = self._state
+        q, qdot = self.measurement(t, state.q, state.qdot)
         if self.codec is not None:
             q, qdot = self.codec.quantize_state(q, qdot)
         return JointSample(t, q, qdot)
 
     def write(self, tau: np.ndarray) -> None:
-        t = self._t()
-        tau = np.asarray(tau, dtype=float)
+        t = self._t0 + self._k * self.period_s
+        if tau.__class__ is not np.ndarray or tau.dtype is not _FLOAT64:  # the check costs less than asarray
+            tau = np.asarray(tau, dtype=float)
         check_torque(tau, t)
         if self.codec is not None:
             wire, clamped = self.codec.limit_torque(self.codec.torque_to_wire(tau))
@@ -178,7 +179,7 @@ class DirectHardware:
         elif self.torque_limit_nm is not None and np.any(np.abs(tau) > self.torque_limit_nm):
             self.clamped_commands += 1
             tau = np.clip(tau, -self.torque_limit_nm, self.torque_limit_nm)
-        if self.actuation == "immediate":
+        if self._immediate:
             self._applied = tau
         else:
             self._applied, self._pending = self._pending, tau

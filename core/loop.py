@@ -3,8 +3,10 @@ The same loop drives the in-process plant and the CAN bus master (see core.hardw
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from itertools import islice
 
 import numpy as np
 
@@ -38,17 +40,22 @@ class GridReference:
     """A reference evaluated vectorized on the loop's time grid t_k = t0 + k dt, a block of periods
     at a time (so memory does not grow with the run's length); calls at those instants are table
     look-ups, calls elsewhere are passed through. block_s: simulated time (s) of one block.
-    sample_floats(t) gives the same values as plain floats (controller.reference.FloatSamples), the
-    last instant's kept: the controller and the loop share one look-up per period."""
+    sample_floats(t) gives the same values as plain floats (controller.reference.FloatSamples: here
+    tuples), the last instant's kept: the controller and the loop share one look-up per period. In
+    the loop's order (t_k, then t_k+1 computed as t0 + (k + 1) dt) a look-up is the next row of the
+    block, made only then: a block holds flat lists of floats, not a container per period, which
+    would keep the garbage collector busy (a full collection of the project takes ~15 ms)."""
 
     def __init__(self, reference: Reference, t0: float, period_s: float, n_steps: int, block_s: float = 2.0):
         self.n_joints = reference.n_joints
         self._reference, self._t0, self._period_s, self._n_steps = reference, t0, period_s, n_steps
         self._block_steps = max(1, min(n_steps, 1 << 16, round(block_s / period_s)))
-        self._first = -1  # the grid index of the table's first row; none sampled yet
+        self._first, self._end = -1, -1  # the grid indices of the table's first row and past its last; none yet
         self._table: ReferenceSample | None = None
-        self._floats: list[tuple[list[float], ...]] = []  # the table's rows as floats
-        self._last: tuple[float, tuple[list[float], ...]] | None = None  # (t, sample_floats(t))
+        self._flat: list[list[float]] = []  # the table's fields, each flattened to floats
+        self._rows: Iterator[tuple[tuple[float, ...], ...]] = iter(())  # the block's rows from _next_k on
+        self._next_k, self._next_t = -1, math.nan  # the grid instant whose row _rows gives next
+        self._last: tuple[float, tuple[tuple[float, ...], ...] | None] = (math.nan, None)  # (t, sample_floats(t))
 
     def _grid_index(self, t: float) -> int | None:
         """k if t is the grid instant t_k of a period of the run, else None."""
@@ -60,9 +67,10 @@ class GridReference:
     def _block(self, k: int) -> ReferenceSample:
         first = k - k % self._block_steps
         if first != self._first:
-            grid = self._t0 + np.arange(first, min(first + self._block_steps, self._n_steps)) * self._period_s
+            self._end = min(first + self._block_steps, self._n_steps)
+            grid = self._t0 + np.arange(first, self._end) * self._period_s
             self._table, self._first = self._reference.sample_many(grid), first
-            self._floats = list(zip(*(field.tolist() for field in self._table)))
+            self._flat = [field.ravel().tolist() for field in self._table]
         return self._table
 
     def __call__(self, t: float) -> ReferenceSample:
@@ -73,33 +81,46 @@ class GridReference:
         i = k - self._first
         return ReferenceSample(q[i], qd[i], qdd[i], qddd[i])
 
-    def sample_floats(self, t: float) -> tuple[list[float], list[float], list[float], list[float]]:
-        """(q, qd, qdd, qddd) at t (s), each a list of floats, one per joint."""
-        last = self._last
-        if last is not None and last[0] == t:
-            return last[1]
-        k = self._grid_index(t)
-        if k is None:
-            sample = tuple(field.tolist() for field in self._reference(t))
+    def sample_floats(self, t: float) -> tuple[tuple[float, ...], ...]:
+        """(q, qd, qdd, qddd) at t (s), each a tuple of floats, one per joint."""
+        last_t, last = self._last
+        if t == last_t:
+            return last
+        if t == self._next_t:
+            k = self._next_k
         else:
+            k = self._grid_index(t)
+            if k is None:
+                sample = tuple(tuple(field.tolist()) for field in self._reference(t))
+                self._last = (t, sample)
+                return sample
             self._block(k)
-            sample = self._floats[k - self._first]
+            n, start = self.n_joints, (k - self._first) * self.n_joints
+            self._rows = zip(*(zip(*[islice(field, start, None)] * n) for field in self._flat))
+        sample = next(self._rows)
+        k += 1
+        if k < self._end:
+            self._next_k, self._next_t = k, self._t0 + k * self._period_s  # as the hardware computes t_k
+        else:
+            self._next_k, self._next_t = -1, math.nan  # the next block: through _block
         self._last = (t, sample)
         return sample
 
 
 class _SignalSource:
     """The hardware's diagnostics or the controller's signals, for the trace: names and shapes fixed
-    at the first period, then each period's values as floats in that order. From the implementer's
-    own flat row where it offers one (layout(), row(): the optional fast path), else flattened from
-    its mapping (None for a period whose names are not the first period's)."""
+    at the first period, then each period's values as floats in that order (values()). From the
+    implementer's own flat row where it offers one (layout(), row(): the optional fast path, called
+    directly), else flattened from its mapping (None for a period whose names are not the first
+    period's)."""
 
     def __init__(self, implementer: object, mapping: str, layout: str, row: str):
         self._mapping = getattr(implementer, mapping)
         self._layout = getattr(implementer, layout, None)
         self._row = getattr(implementer, row, None) if self._layout is not None else None
         self.layout: dict[str, Shape] = {}
-        self._values: list[float] | dict = []
+        self._last_mapping: dict = {}
+        self.values: Callable[[], list[float] | None] = self._row or self._flattened
 
     def first(self) -> dict[str, Shape]:
         if self._row is not None:
@@ -108,11 +129,8 @@ class _SignalSource:
             self.layout = {name: np.shape(value) for name, value in self._mapping().items()}
         return self.layout
 
-    def values(self) -> list[float] | None:
-        if self._row is not None:
-            self._values = self._row()
-            return self._values
-        self._values = mapping = self._mapping()
+    def _flattened(self) -> list[float] | None:
+        self._last_mapping = mapping = self._mapping()
         if mapping.keys() != self.layout.keys():
             return None
         row = []
@@ -123,11 +141,11 @@ class _SignalSource:
                 row.append(value)
         return row
 
-    def by_name(self) -> dict[str, np.ndarray | float]:
-        """The last period's values by name."""
-        if isinstance(self._values, dict):
-            return self._values
-        return _by_name(self._values, self.layout)
+    def by_name(self, values: list[float] | None) -> dict[str, np.ndarray | float]:
+        """The period's values by name, given what values() returned for it."""
+        if self._row is None:
+            return self._last_mapping
+        return _by_name(values, self.layout)
 
 
 def _by_name(row: list[float], layout: dict[str, Shape]) -> dict[str, np.ndarray | float]:
@@ -164,36 +182,43 @@ def run_loop(controller: Controller, hardware: HardwareInterface, reference: Ref
     diagnostics = _SignalSource(hardware, "diagnostics", "diagnostics_layout", "diagnostics_row")
     signals = _SignalSource(controller, "signals", "signal_layout", "signal_row")
     desired_at = _float_samples(reference)
+    read, step, write, applied_of = hardware.read, controller.step, hardware.write, hardware.applied
+    hardware_values, controller_values, record_row = diagnostics.values, signals.values, trace.record_row
     hardware.start(t0)
     try:
         sample = hardware.read()
         controller.reset(t0, sample.q, sample.qdot)
         for k in range(n_steps):
             if k:
-                sample = hardware.read()
-            t = sample.t
-            tau = controller.step(t, sample.q, sample.qdot)
+                sample = read()
+            t, q, qdot = sample
+            tau = step(t, q, qdot)
             qd, qd_dot = desired_at(t)[:2]
             if not k:  # the names are fixed from the first period on: none may overwrite another
-                own = {"t": (), "q": sample.q.shape, "qdot": sample.qdot.shape, "q_desired": (len(qd),),
+                own = {"t": (), "q": q.shape, "qdot": qdot.shape, "q_desired": (len(qd),),
                        "qdot_desired": (len(qd_dot),), "tau": np.shape(tau)}
                 _check_signal_names({**own, APPLIED_TORQUE: None}, diagnostics.first(), signals.first())
-            row = [t, *sample.q.tolist(), *sample.qdot.tolist(), *qd, *qd_dot, *tau.tolist()]
-            hardware_row, controller_row = diagnostics.values(), signals.values()
-            hardware.write(tau)
-            applied = hardware.applied()
+            hardware_row, controller_row = hardware_values(), controller_values()
+            fits = hardware_row is not None and controller_row is not None
+            if fits:  # what the loop records of this period, before the hardware sees the torque
+                row = [t, *q.tolist(), *qdot.tolist(), *qd, *qd_dot, *tau.tolist(), *hardware_row, *controller_row]
+            write(tau)
+            applied = applied_of()
             if not k:
                 applied_layout = {} if applied is None else {APPLIED_TORQUE: applied.shape}
                 trace.declare({**own, **diagnostics.layout, **signals.layout, **applied_layout})
-            fits = hardware_row is not None and controller_row is not None and (applied is None) == (not applied_layout)
-            if fits:
+            if fits and (applied is None) == (not applied_layout):
+                if applied is not None:
+                    row += applied.tolist()
                 try:
-                    trace.record_row(k, row + hardware_row + controller_row + ([] if applied is None else applied.tolist()))
+                    record_row(k, row)
                 except ValueError:  # a signal changed its size
                     fits = False
+            else:
+                fits = False
             if not fits:
-                values = {"t": t, "q": sample.q, "qdot": sample.qdot, "q_desired": np.array(qd),
-                          "qdot_desired": np.array(qd_dot), "tau": tau, **diagnostics.by_name(), **signals.by_name()}
+                values = {"t": t, "q": q, "qdot": qdot, "q_desired": np.array(qd), "qdot_desired": np.array(qd_dot),
+                          "tau": tau, **diagnostics.by_name(hardware_row), **signals.by_name(controller_row)}
                 if applied is not None:
                     values[APPLIED_TORQUE] = applied
                 trace.record(k, values)

@@ -24,6 +24,14 @@ _NOISE_CHANNELS: dict[str, tuple[int, ...]] = {"q": (0,), "qdot": (1,), "both": 
 _BOUNDARY_TOLERANCE = 1e-6
 
 
+_FLOAT64 = np.dtype(float)
+
+
+def _float_copy(x: ArrayLike) -> np.ndarray:
+    """np.array(x, dtype=float), cheaper for what a plant gives: a float64 array."""
+    return x.copy() if x.__class__ is np.ndarray and x.dtype is _FLOAT64 else np.array(x, dtype=float)
+
+
 class MeasurementStage(Protocol):
     def reset(self) -> None:
         """Return to the state at the start of a run."""
@@ -41,7 +49,7 @@ class Identity:
         pass
 
     def __call__(self, t: float, q: ArrayLike, qdot: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-        return np.array(q, dtype=float), np.array(qdot, dtype=float)
+        return _float_copy(q), _float_copy(qdot)
 
 
 class GaussianNoise:
