@@ -108,7 +108,7 @@ def main() -> None:
             run_loop(ConstantTorque(), hardware, reference, scenario.period_s, scenario.n_steps)
 
         def paper_sofntsm():
-            run_direct(scenario, "sofntsm", plant=plant)
+            return run_direct(scenario, "sofntsm", plant=plant)
 
         def plain_loop():
             plain_numpy_loop(plant, scenario)
@@ -118,14 +118,17 @@ def main() -> None:
                  "paper scenario, SOFNTSM": paper_sofntsm, "plain numpy loop (baseline)": plain_loop}
         wall: dict[str, list[float]] = {name: [] for name in cases}
         cpu: dict[str, list[float]] = {name: [] for name in cases}
+        outside_loop: list[float] = []  # run_direct's wall time less its run_loop's (CompletedRun.wall_time_s)
         for run in cases.values():
             run()  # warm up
         for _ in range(args.repeats):  # alternating: load hits every case alike
             for name, run in cases.items():
                 start, start_cpu = time.perf_counter(), time.process_time()
-                run()
+                completed = run()
                 wall[name].append(time.perf_counter() - start)
                 cpu[name].append(time.process_time() - start_cpu)
+                if completed is not None:
+                    outside_loop.append(wall[name][-1] - completed.wall_time_s)
 
     print(f"{simulated_s:g} s at {1 / scenario.period_s:g} Hz on the direct loop, median of {args.repeats}, "
           f"load average {os.getloadavg()[0]:.2f}")
@@ -137,6 +140,9 @@ def main() -> None:
             print(f"  {name:28s} {seconds * 1e3:8.1f} ms  {seconds / scenario.n_steps * 1e6:6.1f} us/period"
                   f"  {simulated_s / seconds:6.1f}x real time  {seconds / plant_alone:5.2f} x plant alone"
                   f"  {seconds / plain:5.2f} x plain loop")
+    outside_s = statistics.median(outside_loop)
+    print(f"  paper scenario outside run_loop (plant set-up, controller, reference grid, metrics): "
+          f"{outside_s * 1e3:.2f} ms  {outside_s / scenario.n_steps * 1e6:.2f} us/period (wall)")
     results = {name: statistics.median(values) for name, values in wall.items()}
     plain = results["plain numpy loop (baseline)"]
     per_period_us = results["paper scenario, SOFNTSM"] / scenario.n_steps * 1e6

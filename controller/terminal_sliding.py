@@ -6,7 +6,7 @@ cheaper than numpy on tiny arrays.
 
 from __future__ import annotations
 
-import math
+from math import copysign
 
 import numpy as np
 
@@ -29,19 +29,22 @@ class TerminalLambda:
         self.mu = mu
         self.gamma1 = (2.0 - ratio) * mu ** (ratio - 1.0)
         self.gamma2 = (ratio - 1.0) * mu ** (ratio - 2.0)
+        # per call, as plain locals: (ratio, ratio - 1, mu, gamma1, gamma2)
+        self._constants = (ratio, ratio - 1.0, mu, self.gamma1, self.gamma2)
 
     def evaluate(self, s: float, sdot: float, k1: float, k2: float) -> tuple[float, float, float]:
         """(sigma_bar, lambda(s), lambda_bar(s, sdot)) for one joint with gains k1, k2."""
+        ratio, ratio_less_one, mu, gamma1, gamma2 = self._constants
         abs_s = abs(s)
-        sig_s = math.copysign(abs_s**self.ratio, s)
+        sig_s = copysign(abs_s**ratio, s)
         sigma_bar = sdot + k1 * s + k2 * sig_s  # sigma_bar_i below (9)
         # Eq. (9) reads sigma_bar_i = 0 and sigma_bar_i != 0 literally: exact equality.
-        if abs_s < self.mu and sigma_bar != 0.0:
-            lam = self.gamma1 * s + self.gamma2 * math.copysign(s * s, s)  # (9), 2nd case
-            lam_bar = (self.gamma1 + 2.0 * self.gamma2 * abs_s) * sdot  # (11), 2nd case
+        if abs_s < mu and sigma_bar != 0.0:
+            lam = gamma1 * s + gamma2 * copysign(s * s, s)  # (9), 2nd case
+            lam_bar = (gamma1 + 2.0 * gamma2 * abs_s) * sdot  # (11), 2nd case
         else:
             lam = sig_s  # (9), 1st case
             # (11), 1st case. At s = 0 this case needs sigma_bar = 0, so sdot = 0 as well
             # and the rate along sigma_bar = 0 is 0; the formula would give inf * 0.
-            lam_bar = self.ratio * abs_s ** (self.ratio - 1.0) * sdot if s != 0.0 else 0.0
+            lam_bar = ratio * abs_s**ratio_less_one * sdot if s != 0.0 else 0.0
         return sigma_bar, lam, lam_bar

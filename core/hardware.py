@@ -169,7 +169,7 @@ class DirectHardware:
 
     def write(self, tau: np.ndarray) -> None:
         t = self._t0 + self._k * self.period_s
-        if tau.__class__ is not np.ndarray or tau.dtype is not _FLOAT64:  # the check costs less than asarray
+        if tau.__class__ is not np.ndarray or tau.dtype != _FLOAT64:  # the check costs less than asarray
             tau = np.asarray(tau, dtype=float)
         check_torque(tau, t)
         if self.codec is not None:

@@ -193,7 +193,7 @@ def run_loop(controller: Controller, hardware: HardwareInterface, reference: Ref
                 sample = read()
             t, q, qdot = sample
             tau = step(t, q, qdot)
-            qd, qd_dot = desired_at(t)[:2]
+            qd, qd_dot, _, _ = desired_at(t)
             if not k:  # the names are fixed from the first period on: none may overwrite another
                 own = {"t": (), "q": q.shape, "qdot": qdot.shape, "q_desired": (len(qd),),
                        "qdot_desired": (len(qd_dot),), "tau": np.shape(tau)}

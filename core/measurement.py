@@ -29,7 +29,7 @@ _FLOAT64 = np.dtype(float)
 
 def _float_copy(x: ArrayLike) -> np.ndarray:
     """np.array(x, dtype=float), cheaper for what a plant gives: a float64 array."""
-    return x.copy() if x.__class__ is np.ndarray and x.dtype is _FLOAT64 else np.array(x, dtype=float)
+    return x.copy() if x.__class__ is np.ndarray and x.dtype == _FLOAT64 else np.array(x, dtype=float)
 
 
 class MeasurementStage(Protocol):
