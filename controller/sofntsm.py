@@ -152,7 +152,7 @@ class Sofntsm(TrackingController):
         v0, v1, v2 = self._v_hat
         rho = v0 + v1 * norm_q + v2 * norm_qdot * norm_qdot  # v0 + v1 ||q|| + v2 ||q'||^2, (13)
 
-        sigma, w, per_joint = [], [], []
+        per_joint = []
         evaluate = self._lambda.evaluate
         for qi, qdi, qddi, rq, rqd, rqdd, rqddd, (alpha, k1, k2, beta) in zip(
             q_l, qdot_l, qddot_l, qd, qd_dot, qd_ddot, qd_dddot, self._joint_gains,
@@ -167,12 +167,12 @@ class Sofntsm(TrackingController):
             # The paper prints "- alpha M0 e''"; differentiating (8) along (5) gives
             # M0 alpha e'' (as the proof's step (16) -> (17) needs); the two agree for
             # alpha = a I (Table 2).
-            w.append(
+            w_i = (
                 rqddd - alpha * eddi - (k1 * sdi + k2 * lam_bar_i) - beta * sigma_i
                 - rho * ((sigma_i > 0.0) - (sigma_i < 0.0))  # sign(sigma_i)
             )
-            sigma.append(sigma_i)
-            per_joint.append((ei, edi, eddi, si, lam_i))
+            per_joint.append((ei, edi, eddi, si, sigma_i, lam_i, w_i))
+        e, edot, eddot, s, sigma, lam, w = zip(*per_joint)  # each a tuple, one per joint
 
         # The model part of (13): d/dt(C0 q' + G0) - M0 (d/dt M0^-1)(tau - h0) + M0 w,
         # with -M0 (d/dt M0^-1) = M0' M0^-1.
@@ -194,7 +194,7 @@ class Sofntsm(TrackingController):
         else:
             tau_next = [x + dt * y for x, y in zip(tau, tau_dot)]  # (12)
         self._tau = tau_next if self._tau_max is None else self._clamped(tau_next)
-        self._last = (per_joint, sigma, qddot_l, v_hat_used, tau_dot)
+        self._last = (e, edot, eddot, s, sigma, lam, qddot_l, v_hat_used, tau_dot)
         return np.array(tau)
 
     def signal_layout(self) -> dict[str, tuple[int, ...]]:
@@ -205,8 +205,7 @@ class Sofntsm(TrackingController):
 
     def signal_row(self) -> list[float]:
         """signals() of the last step as one flat list of floats (the run loop's trace row)."""
-        per_joint, sigma, qddot_est, v_hat, tau_dot = self._last
-        e, edot, eddot, s, lam = zip(*per_joint)
+        e, edot, eddot, s, sigma, lam, qddot_est, v_hat, tau_dot = self._last
         return [*e, *edot, *eddot, *s, *sigma, *lam, *qddot_est, *v_hat, *tau_dot]
 
     def signals(self) -> dict[str, np.ndarray]:
@@ -233,7 +232,7 @@ class Sofntsm(TrackingController):
 
 def _torque_rate(
     model: RobotModel, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray,
-    tau: list[float], w: list[float],
+    tau: list[float], w: tuple[float, ...],
 ) -> list[float]:
     """h0' + M0' M0^-1 (tau - h0) + M0 w for any RobotModel."""
     inertia = model.M(q)
@@ -242,7 +241,7 @@ def _torque_rate(
     return rate.tolist()
 
 
-def _torque_rate_from_terms(terms: tuple[float, ...], tau: list[float], w: list[float]) -> list[float]:
+def _torque_rate_from_terms(terms: tuple[float, ...], tau: list[float], w: tuple[float, ...]) -> list[float]:
     """_torque_rate from FloatTerms.terms on floats: M0^-1 (tau - h0) in closed form for two joints
     (where a loop would cost more than the arithmetic), by Cholesky for any other n."""
     n = len(tau)

@@ -17,6 +17,7 @@ from core.measurement import MeasurementStage
 
 Actuation = Literal["immediate", "next_period"]
 _FLOAT64 = np.dtype(float)
+_new_tuple = tuple.__new__
 
 
 class JointSample(NamedTuple):
@@ -165,7 +166,7 @@ class DirectHardware:
         q, qdot = self.measurement(t, state.q, state.qdot)
         if self.codec is not None:
             q, qdot = self.codec.quantize_state(q, qdot)
-        return JointSample(t, q, qdot)
+        return _new_tuple(JointSample, (t, q, qdot))  # JointSample(t, q, qdot), without its __new__'s frame
 
     def write(self, tau: np.ndarray) -> None:
         t = self._t0 + self._k * self.period_s
