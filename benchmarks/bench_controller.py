@@ -5,7 +5,9 @@
 Prints medians of per-step times over many repetitions, each next to baselines measured
 in the same run: the plain numpy transcription of the same step
 (tests/controller/plain_sofntsm.py, also the tests' oracle) and, for n = 2, the generic
-n-joint path on the same analytic model. All candidates replay the same measured states
+n-joint path on the same analytic model. The target is on the reference of eq. 23 evaluated
+per step in numpy (tests/controller/arm_simulation.PaperReference); the run loop gives it as
+floats from a precomputed grid (core.loop.GridReference), shown too. All candidates replay the same measured states
 and are interleaved repetition by repetition, so machine noise hits them alike.
 """
 
@@ -30,6 +32,8 @@ from plain_sofntsm import PlainSofntsm  # noqa: E402  (the plain numpy baseline)
 from controller.reference import ReferenceSample  # noqa: E402
 from controller.sofntsm import Sofntsm, SofntsmOptions  # noqa: E402
 from controller.two_link import TwoLinkArm  # noqa: E402
+from core.loop import GridReference  # noqa: E402
+from core.references import paper_reference  # noqa: E402
 
 DT = 1e-3
 STEPS_PER_REPETITION = 100
@@ -115,12 +119,14 @@ def check_same_torques(candidates: dict, states) -> None:
 
 def bench_two_joints(repetitions: int) -> None:
     arm, reference, options = TwoLinkArm.paper_nominal(), PaperReference(), SofntsmOptions()
+    states = measured_states(2, STEPS_PER_REPETITION)
+    grid = GridReference(paper_reference(), 0.0, DT, len(states))  # the reference as the run loop gives it
     candidates = {
         "Sofntsm, TwoLinkArm (float-terms fast path)": Sofntsm(arm, reference, options, DT),
         "Sofntsm, generic n-joint path, same model": Sofntsm(ProtocolOnly(arm), reference, options, DT),
         "baseline: plain numpy transcription": PlainSofntsm(arm, reference, options, DT),
+        "fast path, reference as the loop's floats": Sofntsm(arm, grid, options, DT),
     }
-    states = measured_states(2, STEPS_PER_REPETITION)
     check_same_torques(candidates, states)
     medians = report("n = 2, paper arm (eq. 22), reference eq. 23, Table 2 gains",
                      time_steps(candidates, states, repetitions))
