@@ -53,7 +53,7 @@ class GridReference:
         self._first, self._end = -1, -1  # the grid indices of the table's first row and past its last; none yet
         self._table: ReferenceSample | None = None
         self._flat: list[list[float]] = []  # the table's fields, each flattened to floats
-        self._rows: Iterator[tuple[tuple[float, ...], ...]] = iter(())  # the block's rows from _next_k on
+        self._rows: Iterator[tuple[tuple[float, ...], ...]] | None = None  # the block's rows from _next_k on
         self._next_k, self._next_t = -1, math.nan  # the grid instant whose row _rows gives next
         self._last: tuple[float, tuple[tuple[float, ...], ...] | None] = (math.nan, None)  # (t, sample_floats(t))
 
@@ -71,6 +71,7 @@ class GridReference:
             grid = self._t0 + np.arange(first, self._end) * self._period_s
             self._table, self._first = self._reference.sample_many(grid), first
             self._flat = [field.ravel().tolist() for field in self._table]
+            self._rows, self._next_k, self._next_t = None, -1, math.nan  # no row of another block follows
         return self._table
 
     def __call__(self, t: float) -> ReferenceSample:
@@ -86,8 +87,13 @@ class GridReference:
         last_t, last = self._last
         if t == last_t:
             return last
+        n = self.n_joints
         if t == self._next_t:
             k = self._next_k
+            if self._rows is None:  # the first in order after a jump: the block's rows from here on
+                start = (k - self._first) * n
+                self._rows = zip(*(zip(*[islice(field, start, None)] * n) for field in self._flat))
+            sample = next(self._rows)
         else:
             k = self._grid_index(t)
             if k is None:
@@ -95,9 +101,9 @@ class GridReference:
                 self._last = (t, sample)
                 return sample
             self._block(k)
-            n, start = self.n_joints, (k - self._first) * self.n_joints
-            self._rows = zip(*(zip(*[islice(field, start, None)] * n) for field in self._flat))
-        sample = next(self._rows)
+            start = (k - self._first) * n
+            sample = tuple(tuple(field[start:start + n]) for field in self._flat)
+            self._rows = None  # a caller that jumps (or computes t otherwise) never pays for skipping rows
         k += 1
         if k < self._end:
             self._next_k, self._next_t = k, self._t0 + k * self._period_s  # as the hardware computes t_k
