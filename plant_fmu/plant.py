@@ -4,9 +4,10 @@ units come from the FMU's model description (plant_fmu.signals has the conventio
 
 Loading and instantiation go through FMPy's FMU3Slave / FMU2Slave. The per-step calls go to the
 FMU's set, doStep and get functions directly, with every argument a ctypes object built once (the
-times' c_double values are rewritten per step): FMPy's own helpers build new ctypes arrays on every
-call, and its functions' argtypes convert each argument again, together several times the cost of
-the FMU's own RK4 work."""
+times' c_double values are rewritten per step; the arrays passed as byref pointers, which ctypes
+hands over as they are, where an array argument is converted anew on every call): FMPy's own
+helpers build new ctypes arrays on every call, and its functions' argtypes convert each argument
+again, together several times the cost of the FMU's own RK4 work."""
 
 from __future__ import annotations
 
@@ -43,6 +44,9 @@ class PlantState(NamedTuple):
     qddot: np.ndarray  # rad/s², diagnostics only: a drive does not report it
     tau_d: np.ndarray  # N m, the disturbance torque the plant applied
     extras: dict[str, float]  # the FMU's other outputs by variable name (units: PlantFmu.units)
+
+
+_new_tuple = tuple.__new__  # PlantState(...) without NamedTuple's Python-level __new__ (a third of a µs)
 
 
 class PlantMessage(NamedTuple):
@@ -155,9 +159,9 @@ class PlantFmu:
         self._last_time = ctypes.c_double()
         self._t_value, self._dt_value = ctypes.c_double(), ctypes.c_double()  # doStep's times, set per step
         # the per-step calls' arguments, fixed: FMI 3 adds the value counts and doStep's out-arguments
-        size = ctypes.c_size_t
-        set_args = [self._instance, self._in_vr, size(len(in_refs)), self._in_values]
-        get_args = [self._instance, self._out_vr, size(len(out_refs)), self._out_values]
+        size, ref = ctypes.c_size_t, ctypes.byref
+        set_args = [self._instance, ref(self._in_vr), size(len(in_refs)), ref(self._in_values)]
+        get_args = [self._instance, ref(self._out_vr), size(len(out_refs)), ref(self._out_values)]
         step_args = [self._instance, self._t_value, self._dt_value]
         if self.fmi_version == 3:
             set_args.append(size(self._n_in))
@@ -214,9 +218,10 @@ class PlantFmu:
 
     def _state(self, t: float) -> PlantState:
         q, qdot, qddot, tau_d = self._rows
-        values = self._out_values  # indexing the ctypes array gives floats, no numpy scalars
-        return PlantState(t, q.copy(), qdot.copy(), qddot.copy(), tau_d.copy(),
-                          {name: values[k] for name, k in self._extra_slots})
+        values, extras = self._out_values, {}  # indexing the ctypes array gives floats, no numpy scalars
+        for name, k in self._extra_slots:  # a loop: a comprehension is a function call (Python 3.11)
+            extras[name] = values[k]
+        return _new_tuple(PlantState, (t, q.copy(), qdot.copy(), qddot.copy(), tau_d.copy(), extras))
 
     # --- parameters --------------------------------------------------------------------------
     @property
@@ -297,13 +302,15 @@ class PlantFmu:
                 raise PlantError(f"tau_ext at t = {t} s: expected {n} torques (one per joint), got {external}")
             torques += external
             self._ext_applied = tau_ext is not None
-        if not math.isfinite(sum(torques)):  # a sum is non-finite if any term is (or it overflows)
-            raise PlantError(f"non-finite torque at t = {t} s: tau = {list(tau)}, tau_ext = {tau_ext!r}")
         values[0:len(torques)] = torques
         self._log_t, warnings = t + dt, self._warnings
         # each call's status on its own: after a warning the next call still runs
         status = self._c_set(*self._set_args)
         if status:
+            # the FMU refuses a non-finite input, changing nothing: checked here, off the per-step path
+            if not all(map(math.isfinite, torques)):
+                self._messages.clear()
+                raise PlantError(f"non-finite torque at t = {t} s: tau = {list(tau)}, tau_ext = {tau_ext!r}")
             self._check(status, f"setting the torques at t = {t} s", warnings)
         self._t_value.value, self._dt_value.value = t, dt
         status = self._c_do_step(*self._step_args)
