@@ -139,7 +139,6 @@ class PlantFmu:
         self._c_set = _raw_function(self._fmu.dll, set_real)
         self._c_get = _raw_function(self._fmu.dll, get_real)
         self._c_do_step = _raw_function(self._fmu.dll, f"{prefix}DoStep")
-        self._instance = ctypes.c_void_p(self._fmu.component)
         inputs, outputs = self.signals.inputs, self.signals.outputs
         self._n_in = sum(signal.size for signal in inputs)
         self._n_out = sum(signal.size for signal in outputs)
@@ -158,18 +157,21 @@ class PlantFmu:
         self._flags = [ctypes.c_bool() for _ in range(3)]
         self._last_time = ctypes.c_double()
         self._t_value, self._dt_value = ctypes.c_double(), ctypes.c_double()  # doStep's times, set per step
-        # the per-step calls' arguments, fixed: FMI 3 adds the value counts and doStep's out-arguments
-        size, ref = ctypes.c_size_t, ctypes.byref
-        set_args = [self._instance, ref(self._in_vr), size(len(in_refs)), ref(self._in_values)]
-        get_args = [self._instance, ref(self._out_vr), size(len(out_refs)), ref(self._out_values)]
-        step_args = [self._instance, self._t_value, self._dt_value]
+        # the per-step calls' arguments, fixed: FMI 3 adds the value counts and doStep's out-arguments.
+        # Constants as from_param's argument objects, which ctypes passes as they are (a ctypes
+        # value is turned into one on every call); the times stay c_double values, rewritten per step.
+        size, ref = ctypes.c_size_t.from_param, ctypes.byref
+        instance = ctypes.c_void_p.from_param(ctypes.c_void_p(self._fmu.component).value)
+        set_args = [instance, ref(self._in_vr), size(len(in_refs)), ref(self._in_values)]
+        get_args = [instance, ref(self._out_vr), size(len(out_refs)), ref(self._out_values)]
+        step_args = [instance, self._t_value, self._dt_value]
         if self.fmi_version == 3:
             set_args.append(size(self._n_in))
             get_args.append(size(self._n_out))
-            step_args += [ctypes.c_bool(False)] + [ctypes.byref(f) for f in self._flags]
-            step_args.append(ctypes.byref(self._last_time))
+            step_args += [ctypes.c_bool.from_param(False)] + [ref(f) for f in self._flags]
+            step_args.append(ref(self._last_time))
         else:
-            step_args.append(ctypes.c_int(0))  # noSetFMUStatePriorToCurrentPoint: fmi2False (an int)
+            step_args.append(ctypes.c_int.from_param(0))  # noSetFMUStatePriorToCurrentPoint: fmi2False (an int)
         self._set_args, self._get_args, self._step_args = tuple(set_args), tuple(get_args), tuple(step_args)
         self._fresh = True  # instantiated and never initialized: reset() need not fmiReset first
 
