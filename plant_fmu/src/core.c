@@ -189,31 +189,45 @@ Status core_set(ModelInstance *comp, VariableType type, const unsigned int vr[],
     return STATUS_OK;
 }
 
-/* Classical fourth-order Runge-Kutta over [t, t + h]; terms holds the time-only terms at t on entry
- * and at t + h on return. */
-static void rk4_step(const ModelInstance *comp, double t, double h, double x[N_STATES], double terms[N_TIME_TERMS]) {
-    double k1[N_STATES], k2[N_STATES], k3[N_STATES], k4[N_STATES], xs[N_STATES], terms_mid[N_TIME_TERMS];
-    model_derivatives(comp, terms, x, k1);
-    model_time_terms(comp, t + 0.5 * h, terms_mid);
+/* Classical fourth-order Runge-Kutta over one sub-step of length h, given the time-only terms at its
+ * start, midpoint and end. */
+static void rk4_step(const ModelInstance *comp, double h, double x[N_STATES], const double terms_start[N_TIME_TERMS],
+                     const double terms_mid[N_TIME_TERMS], const double terms_end[N_TIME_TERMS]) {
+    double k1[N_STATES], k2[N_STATES], k3[N_STATES], k4[N_STATES], xs[N_STATES];
+    model_derivatives(comp, terms_start, x, k1);
     for (int i = 0; i < N_STATES; i++) xs[i] = x[i] + 0.5 * h * k1[i];
     model_derivatives(comp, terms_mid, xs, k2);
     for (int i = 0; i < N_STATES; i++) xs[i] = x[i] + 0.5 * h * k2[i];
     model_derivatives(comp, terms_mid, xs, k3);
-    model_time_terms(comp, t + h, terms);
     for (int i = 0; i < N_STATES; i++) xs[i] = x[i] + h * k3[i];
-    model_derivatives(comp, terms, xs, k4);
+    model_derivatives(comp, terms_end, xs, k4);
     for (int i = 0; i < N_STATES; i++) x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
 }
 
-/* Equal sub-steps no longer than max_step fill [t_from, t_to]. */
+/* The time-only terms at t0 + j dt, j < count: the model's own grid (one trigonometric evaluation
+ * per block, not per stage) when it has one. */
+static void time_terms_grid(const ModelInstance *comp, double t0, double dt, int count, double terms[][N_TIME_TERMS]) {
+#ifdef MODEL_TIME_TERMS_GRID
+    model_time_terms_grid(comp, t0, dt, count, terms);
+#else
+    for (int j = 0; j < count; j++) model_time_terms(comp, t0 + j * dt, terms[j]);
+#endif
+}
+
+/* Equal sub-steps no longer than max_step fill [t_from, t_to]; the terms at their stage times (every
+ * half sub-step) come in blocks of up to GRID_SUBSTEPS sub-steps. */
+#define GRID_SUBSTEPS ((TIME_TERMS_GRID_MAX - 1) / 2)
 static void integrate_segment(const ModelInstance *comp, double t_from, double t_to, double x[N_STATES]) {
     const double span = t_to - t_from;
     if (span <= 0.0) return;
     const double n_steps = ceil(span / V(max_step) * (1.0 - 1e-12));
     const double h = span / n_steps;
-    double terms[N_TIME_TERMS];
-    model_time_terms(comp, t_from, terms);
-    for (double k = 0.0; k < n_steps; k += 1.0) rk4_step(comp, t_from + k * h, h, x, terms);
+    double terms[TIME_TERMS_GRID_MAX][N_TIME_TERMS];
+    for (double k0 = 0.0; k0 < n_steps; k0 += GRID_SUBSTEPS) {
+        const int count = (int)fmin(GRID_SUBSTEPS, n_steps - k0);
+        time_terms_grid(comp, t_from + k0 * h, 0.5 * h, 2 * count + 1, terms);
+        for (int k = 0; k < count; k++) rk4_step(comp, h, x, terms[2 * k], terms[2 * k + 1], terms[2 * k + 2]);
+    }
 }
 
 Status core_do_step(ModelInstance *comp, double current_time, double step_size) {

@@ -10,6 +10,12 @@
 
 #include "model_config.h" /* MODEL_IDENTIFIER_STRING, N_STATES, N_TIME_TERMS of the model */
 #include "model_token.h" /* INSTANTIATION_TOKEN, written by the build from variables.def */
+
+/* Everything declared here stays inside the binary, which exports the FMI functions alone: calls
+ * between core.c and the model's C file are direct, not through the PLT (ended at the end). */
+#if defined(__GNUC__) && !defined(_WIN32)
+#pragma GCC visibility push(hidden)
+#endif
 /* A communication step that would need more RK4 sub-steps than this (step size / max_step) is refused
  * with an error: it bounds the time one doStep can take (about 0.5 s on the development machine). */
 #define MAX_SUBSTEPS_PER_STEP 1000000.0
@@ -127,10 +133,20 @@ void model_initialize(ModelInstance *comp);                /* state and outputs 
 /* The right-hand side is split so the integrator evaluates the time-only terms once per distinct time
  * (RK4's two midpoint stages share one, and a sub-step's last stage is the next one's first). */
 void model_time_terms(const ModelInstance *comp, double t, double terms[N_TIME_TERMS]);
+/* Optional (a model_config.h defining MODEL_TIME_TERMS_GRID has it): the terms at t0 + j dt for
+ * j < count (count <= TIME_TERMS_GRID_MAX), the RK4 stage times of consecutive sub-steps, each within
+ * 1e-12 of model_time_terms there; without it the core calls model_time_terms at each. */
+#define TIME_TERMS_GRID_MAX 33
+void model_time_terms_grid(const ModelInstance *comp, double t0, double dt, int count,
+                           double terms[][N_TIME_TERMS]);
 void model_derivatives(const ModelInstance *comp, const double terms[N_TIME_TERMS], const double x[N_STATES],
                        double dx[N_STATES]);
 double model_next_event(const ModelInstance *comp, double t); /* next time event after t, or INFINITY */
 void model_handle_event(ModelInstance *comp, double t);
 void model_update_outputs(ModelInstance *comp, double t);
+
+#if defined(__GNUC__) && !defined(_WIN32)
+#pragma GCC visibility pop
+#endif
 
 #endif

@@ -61,6 +61,30 @@ void model_time_terms(const ModelInstance *comp, double t, double tau_d[N_TIME_T
     tau_d[1] = sinusoid_sum(t, V(d2_offset), &V(d2_amp1));
 }
 
+/* tau_d at t0 + j dt (j < count): each sinusoid's sine and cosine at t0, then turned on by the angle
+ * omega dt per point. A rotation's rounding adds a few ulp per point: over the grid's 33 points at most
+ * about 1e-14 of the amplitude, where sin() itself at t is no closer than omega t's own rounding. */
+void model_time_terms_grid(const ModelInstance *comp, double t0, double dt, int count, double tau_d[][N_TIME_TERMS]) {
+    const double offset[N_TIME_TERMS] = {V(d1_offset), V(d2_offset)};
+    const double *sinusoids[N_TIME_TERMS] = {&V(d1_amp1), &V(d2_amp1)};
+    for (int joint = 0; joint < N_TIME_TERMS; joint++) {
+        for (int j = 0; j < count; j++) tau_d[j][joint] = offset[joint];
+        for (int k = 0; k < N_SINUSOIDS; k++) { /* in model_time_terms' order: the same sums */
+            const double amp = sinusoids[joint][3 * k], omega = sinusoids[joint][3 * k + 1];
+            if (amp == 0.0) continue;
+            const double angle = omega * t0 + sinusoids[joint][3 * k + 2], turn = omega * dt;
+            double s = sin(angle), c = cos(angle); /* one sincos call each, as GCC and Clang merge them */
+            const double s_turn = sin(turn), c_turn = cos(turn);
+            for (int j = 0; j < count; j++) {
+                tau_d[j][joint] += amp * s;
+                const double s_next = s * c_turn + c * s_turn;
+                c = c * c_turn - s * s_turn;
+                s = s_next;
+            }
+        }
+    }
+}
+
 void model_derivatives(const ModelInstance *comp, const double tau_d[N_TIME_TERMS], const double x[N_STATES],
                        double dx[N_STATES]) {
     const double m1 = V(m1), m2 = payload_mass(comp), l1 = V(l1), l2 = V(l2), g = V(g);
