@@ -2,7 +2,9 @@
 max_step_s), the torques set and the state read back, next to baselines measured in the same run:
 
 - the hand-written two-link FMU with the paper's disturbance (4 sinusoids at every RK4 stage) and load
-  change: through the project's wrapper (PlantFmu.step) and through FMPy's own set/doStep/get helpers;
+  change: through the project's wrapper (PlantFmu.step), through FMPy's own set/doStep/get helpers,
+  and the FMU's C work alone (doSteps of 100 ms, each call's Python and ctypes cost spread over 100
+  steps' RK4): the wrapper's time less this is what Python and ctypes add per step;
 - the URDF FMU of controller/models/six_joint_arm.urdf (n = 6, disturbances on every joint, a payload
   picked up): through the wrapper, through FMPy's helpers, and (when Pinocchio is installed) a plain
   numpy RK4 driving pinocchio.aba with the same 10 sub-steps.
@@ -30,6 +32,7 @@ from plant_fmu.urdf.build import build_urdf_fmu
 
 DT = 1e-3  # s, the communication step
 MAX_STEP = 1e-4  # s, the RK4 sub-step (scenarios' max_step_s default)
+LONG_STEPS = 100  # communication steps per doStep of the C-work-alone variant
 SIX_JOINT_URDF = Path(__file__).parents[1] / "controller" / "models" / "six_joint_arm.urdf"
 PAPER_DISTURBANCE = dict(d1_amp1=2.0, d1_omega1=1.0, d1_amp2=0.5, d1_omega2=628.3185307179587,
                          d2_amp1=1.0, d2_omega1=2.0, d2_phase1=1.5707963267948966,
@@ -99,6 +102,23 @@ def fmpy_variant(plant: PlantFmu, tau: np.ndarray, clock: Clock) -> Clocked:
     return Clocked(step, clock)
 
 
+class LongSteps(Clocked):
+    """The FMU's C work per 1 ms step: runs the steps asked as doSteps of LONG_STEPS steps at once
+    (the rest as single steps), through FMPy's helper, whose cost is then a hundredth per step."""
+
+    def __init__(self, plant: PlantFmu, clock: Clock):
+        super().__init__(lambda t: plant._fmu.doStep(t, DT), clock)
+        self.do_step = plant._fmu.doStep
+
+    def __call__(self, steps: int) -> None:
+        t, do_step = self.clock.t, self.do_step
+        for _ in range(steps // LONG_STEPS):
+            do_step(t, LONG_STEPS * DT)
+            t += LONG_STEPS * DT
+        self.clock.t = t
+        super().__call__(steps % LONG_STEPS)
+
+
 def pinocchio_variant(tau: np.ndarray) -> Clocked | None:
     """The six-joint arm in numpy: RK4 over pinocchio.aba, the disturbance at every stage; None
     without Pinocchio."""
@@ -154,7 +174,8 @@ def main() -> None:
         tau = np.array([1.0, 2.0])
         clock = Clock()
         two_link = {"wrapper (PlantFmu.step)": Clocked(lambda t: plant.step(t, DT, tau), clock),
-                    "FMPy set/doStep/get": fmpy_variant(plant, tau, clock)}
+                    "FMPy set/doStep/get": fmpy_variant(plant, tau, clock),
+                    "FMU's C work (100 ms doSteps)": LongSteps(plant, clock)}
         results = interleaved_medians(two_link, args.steps, args.repeats)
     report(f"two-link FMU, 1 ms step = 10 RK4 sub-steps, median of {args.repeats} x {args.steps} steps",
            results, "FMPy set/doStep/get")
