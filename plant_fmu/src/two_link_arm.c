@@ -63,24 +63,33 @@ void model_time_terms(const ModelInstance *comp, double t, double tau_d[N_TIME_T
 
 /* tau_d at t0 + j dt (j < count): each sinusoid's sine and cosine at t0, then turned on by the angle
  * omega dt per point. A rotation's rounding adds a few ulp per point: over the grid's 33 points at most
- * about 1e-14 of the amplitude, where sin() itself at t is no closer than omega t's own rounding. */
+ * about 1e-14 of the amplitude, where sin() itself at t is no closer than omega t's own rounding. The
+ * sinusoids turn side by side (their rotations are independent: the CPU overlaps them). */
 void model_time_terms_grid(const ModelInstance *comp, double t0, double dt, int count, double tau_d[][N_TIME_TERMS]) {
     const double offset[N_TIME_TERMS] = {V(d1_offset), V(d2_offset)};
     const double *sinusoids[N_TIME_TERMS] = {&V(d1_amp1), &V(d2_amp1)};
+    double amp[N_TIME_TERMS * N_SINUSOIDS], s[N_TIME_TERMS * N_SINUSOIDS], c[N_TIME_TERMS * N_SINUSOIDS];
+    double s_turn[N_TIME_TERMS * N_SINUSOIDS], c_turn[N_TIME_TERMS * N_SINUSOIDS];
+    int joint_of[N_TIME_TERMS * N_SINUSOIDS], n = 0;
     for (int joint = 0; joint < N_TIME_TERMS; joint++) {
-        for (int j = 0; j < count; j++) tau_d[j][joint] = offset[joint];
         for (int k = 0; k < N_SINUSOIDS; k++) { /* in model_time_terms' order: the same sums */
-            const double amp = sinusoids[joint][3 * k], omega = sinusoids[joint][3 * k + 1];
-            if (amp == 0.0) continue;
-            const double angle = omega * t0 + sinusoids[joint][3 * k + 2], turn = omega * dt;
-            double s = sin(angle), c = cos(angle); /* one sincos call each, as GCC and Clang merge them */
-            const double s_turn = sin(turn), c_turn = cos(turn);
-            for (int j = 0; j < count; j++) {
-                tau_d[j][joint] += amp * s;
-                const double s_next = s * c_turn + c * s_turn;
-                c = c * c_turn - s * s_turn;
-                s = s_next;
-            }
+            const double *term = &sinusoids[joint][3 * k];
+            if (term[0] == 0.0) continue;
+            const double angle = term[1] * t0 + term[2], turn = term[1] * dt;
+            amp[n] = term[0], joint_of[n] = joint;
+            s[n] = sin(angle), c[n] = cos(angle); /* one sincos call each, as GCC and Clang merge them */
+            s_turn[n] = sin(turn), c_turn[n] = cos(turn);
+            n++;
+        }
+    }
+    for (int j = 0; j < count; j++) {
+        tau_d[j][0] = offset[0];
+        tau_d[j][1] = offset[1];
+        for (int a = 0; a < n; a++) {
+            tau_d[j][joint_of[a]] += amp[a] * s[a];
+            const double s_next = s[a] * c_turn[a] + c[a] * s_turn[a];
+            c[a] = c[a] * c_turn[a] - s[a] * s_turn[a];
+            s[a] = s_next;
         }
     }
 }
