@@ -4,9 +4,10 @@ units come from the FMU's model description (plant_fmu.signals has the conventio
 
 Loading and instantiation go through FMPy's FMU3Slave / FMU2Slave. The per-step calls go to the
 FMU's set, doStep and get functions directly, with every argument a ctypes object built once (the
-times' c_double values are rewritten per step): FMPy's own helpers build new ctypes arrays on every
-call, and its functions' argtypes convert each argument again, together several times the cost of
-the FMU's own RK4 work."""
+times' c_double values are rewritten per step; the arrays passed as byref pointers, which ctypes
+hands over as they are, where an array argument is converted anew on every call): FMPy's own
+helpers build new ctypes arrays on every call, and its functions' argtypes convert each argument
+again, together several times the cost of the FMU's own RK4 work."""
 
 from __future__ import annotations
 
@@ -43,6 +44,9 @@ class PlantState(NamedTuple):
     qddot: np.ndarray  # rad/s², diagnostics only: a drive does not report it
     tau_d: np.ndarray  # N m, the disturbance torque the plant applied
     extras: dict[str, float]  # the FMU's other outputs by variable name (units: PlantFmu.units)
+
+
+_new_tuple = tuple.__new__  # PlantState(...) without NamedTuple's Python-level __new__ (a third of a µs)
 
 
 class PlantMessage(NamedTuple):
@@ -135,7 +139,6 @@ class PlantFmu:
         self._c_set = _raw_function(self._fmu.dll, set_real)
         self._c_get = _raw_function(self._fmu.dll, get_real)
         self._c_do_step = _raw_function(self._fmu.dll, f"{prefix}DoStep")
-        self._instance = ctypes.c_void_p(self._fmu.component)
         inputs, outputs = self.signals.inputs, self.signals.outputs
         self._n_in = sum(signal.size for signal in inputs)
         self._n_out = sum(signal.size for signal in outputs)
@@ -154,18 +157,21 @@ class PlantFmu:
         self._flags = [ctypes.c_bool() for _ in range(3)]
         self._last_time = ctypes.c_double()
         self._t_value, self._dt_value = ctypes.c_double(), ctypes.c_double()  # doStep's times, set per step
-        # the per-step calls' arguments, fixed: FMI 3 adds the value counts and doStep's out-arguments
-        size = ctypes.c_size_t
-        set_args = [self._instance, self._in_vr, size(len(in_refs)), self._in_values]
-        get_args = [self._instance, self._out_vr, size(len(out_refs)), self._out_values]
-        step_args = [self._instance, self._t_value, self._dt_value]
+        # the per-step calls' arguments, fixed: FMI 3 adds the value counts and doStep's out-arguments.
+        # Constants as from_param's argument objects, which ctypes passes as they are (a ctypes
+        # value is turned into one on every call); the times stay c_double values, rewritten per step.
+        size, ref = ctypes.c_size_t.from_param, ctypes.byref
+        instance = ctypes.c_void_p.from_param(ctypes.c_void_p(self._fmu.component).value)
+        set_args = [instance, ref(self._in_vr), size(len(in_refs)), ref(self._in_values)]
+        get_args = [instance, ref(self._out_vr), size(len(out_refs)), ref(self._out_values)]
+        step_args = [instance, self._t_value, self._dt_value]
         if self.fmi_version == 3:
             set_args.append(size(self._n_in))
             get_args.append(size(self._n_out))
-            step_args += [ctypes.c_bool(False)] + [ctypes.byref(f) for f in self._flags]
-            step_args.append(ctypes.byref(self._last_time))
+            step_args += [ctypes.c_bool.from_param(False)] + [ref(f) for f in self._flags]
+            step_args.append(ref(self._last_time))
         else:
-            step_args.append(ctypes.c_int(0))  # noSetFMUStatePriorToCurrentPoint: fmi2False (an int)
+            step_args.append(ctypes.c_int.from_param(0))  # noSetFMUStatePriorToCurrentPoint: fmi2False (an int)
         self._set_args, self._get_args, self._step_args = tuple(set_args), tuple(get_args), tuple(step_args)
         self._fresh = True  # instantiated and never initialized: reset() need not fmiReset first
 
@@ -214,9 +220,10 @@ class PlantFmu:
 
     def _state(self, t: float) -> PlantState:
         q, qdot, qddot, tau_d = self._rows
-        values = self._out_values  # indexing the ctypes array gives floats, no numpy scalars
-        return PlantState(t, q.copy(), qdot.copy(), qddot.copy(), tau_d.copy(),
-                          {name: values[k] for name, k in self._extra_slots})
+        values, extras = self._out_values, {}  # indexing the ctypes array gives floats, no numpy scalars
+        for name, k in self._extra_slots:  # a loop: a comprehension is a function call (Python 3.11)
+            extras[name] = values[k]
+        return _new_tuple(PlantState, (t, q.copy(), qdot.copy(), qddot.copy(), tau_d.copy(), extras))
 
     # --- parameters --------------------------------------------------------------------------
     @property
@@ -297,13 +304,15 @@ class PlantFmu:
                 raise PlantError(f"tau_ext at t = {t} s: expected {n} torques (one per joint), got {external}")
             torques += external
             self._ext_applied = tau_ext is not None
-        if not math.isfinite(sum(torques)):  # a sum is non-finite if any term is (or it overflows)
-            raise PlantError(f"non-finite torque at t = {t} s: tau = {list(tau)}, tau_ext = {tau_ext!r}")
         values[0:len(torques)] = torques
         self._log_t, warnings = t + dt, self._warnings
         # each call's status on its own: after a warning the next call still runs
         status = self._c_set(*self._set_args)
         if status:
+            # the FMU refuses a non-finite input, changing nothing: checked here, off the per-step path
+            if not all(map(math.isfinite, torques)):
+                self._messages.clear()
+                raise PlantError(f"non-finite torque at t = {t} s: tau = {list(tau)}, tau_ext = {tau_ext!r}")
             self._check(status, f"setting the torques at t = {t} s", warnings)
         self._t_value.value, self._dt_value.value = t, dt
         status = self._c_do_step(*self._step_args)
