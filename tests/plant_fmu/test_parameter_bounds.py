@@ -6,7 +6,7 @@ declaration (FMPy sets start values without looking at min and max)."""
 from typing import get_args, get_type_hints
 
 import pytest
-from fmpy import read_model_description, simulate_fmu
+from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 
 from core import scenario_schema as schema
@@ -72,10 +72,11 @@ INTERFACES = [(3, "CoSimulation"), (3, "ModelExchange"), (2, "CoSimulation")]
 @pytest.mark.parametrize("version, fmi_type", INTERFACES, ids=[f"fmi{v}-{kind}" for v, kind in INTERFACES])
 @pytest.mark.parametrize("name, value, message", OUT_OF_RANGE, ids=[case[0] for case in OUT_OF_RANGE])
 def test_fmpy_setting_a_value_out_of_range_is_an_error_naming_the_variable_and_bound(version, fmi_type, name,
-                                                                                    value, message):
+                                                                                    value, message, tmp_path):
     messages = []
     with pytest.raises(FMICallException, match="Set(Float64|Real) failed"):
-        simulate_fmu(build_fmu(version), fmi_type=fmi_type, stop_time=0.01, start_values={name: value},
+        # an unzipped folder of the test's own: simulate_fmu leaves its temporary one behind when it raises
+        simulate_fmu(extract(build_fmu(version), tmp_path / "unzipped"), fmi_type=fmi_type, stop_time=0.01, start_values={name: value},
                      logger=lambda *args: messages.append(args[-1].decode()))
     assert messages == [message]
 

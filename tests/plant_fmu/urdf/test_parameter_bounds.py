@@ -3,7 +3,7 @@ limits too), and the FMU refuses a value outside them, naming the variable and t
 that ignores the declaration."""
 
 import pytest
-from fmpy import read_model_description, simulate_fmu
+from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 
 from tests.plant_fmu.urdf.conftest import MIXED_ARM, SIX_JOINT_ARM
@@ -45,9 +45,10 @@ OUT_OF_RANGE = [("g", 2e3, "g must be <= 1000 (its declared max), got 2000"),
 @pytest.mark.parametrize("fmi_version, fmi_type", [(3, "CoSimulation"), (3, "ModelExchange"), (2, "CoSimulation")])
 @pytest.mark.parametrize("name, value, message", OUT_OF_RANGE, ids=[case[0] for case in OUT_OF_RANGE])
 def test_fmpy_setting_a_value_out_of_range_is_an_error_naming_the_variable_and_bound(urdf_fmu, fmi_version, fmi_type,
-                                                                                    name, value, message):
+                                                                                    name, value, message, tmp_path):
     messages = []
     with pytest.raises(FMICallException, match="Set(Float64|Real) failed"):
-        simulate_fmu(urdf_fmu(MIXED_ARM, fmi_version), fmi_type=fmi_type, stop_time=0.01, start_values={name: value},
+        # an unzipped folder of the test's own: simulate_fmu leaves its temporary one behind when it raises
+        simulate_fmu(extract(urdf_fmu(MIXED_ARM, fmi_version), tmp_path / "unzipped"), fmi_type=fmi_type, stop_time=0.01, start_values={name: value},
                      logger=lambda *args: messages.append(args[-1].decode()))
     assert messages == [message]
