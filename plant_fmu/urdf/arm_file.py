@@ -1,5 +1,7 @@
-"""The arm file (resources/arm.txt of the FMU): what c/urdf_arm.c reads at instantiation. Text, one
-line per joint, numbers in full precision (repr), so the C model sees exactly the URDF's values."""
+"""The arm file (resources/arm.txt of the FMU): the arm as the FMU was built from it. Text, one line
+per joint, numbers in full precision (repr). c/urdf_arm.c reads the joint count, damping, friction
+and limits from it at instantiation; the frames, inertias and armatures are compiled in as literals
+(aba_codegen.py) and here for the record."""
 
 from __future__ import annotations
 

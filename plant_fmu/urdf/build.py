@@ -1,6 +1,6 @@
 """Build the UrdfArm FMU of a URDF (FMI 3.0 or 2.0 co-simulation): the shared core and glue of
-plant_fmu/src, the generic model of c/, the arm file among the resources; rebuilt only when what
-goes into it has changed."""
+plant_fmu/src, the model of c/ with the arm's dynamics generated for it (aba_codegen.py), the arm
+file among the resources; rebuilt only when what goes into it has changed."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from pathlib import Path
 
 from .. import build as base
 from .. import model_description as base_md
+from .aba_codegen import aba_function
 from .arm_file import ARM_FILE, arm_file_text
 from .model_description import MODEL_IDENTIFIER, fmi2_model_description, fmi3_model_description
 from .urdf_reader import Arm, read_urdf
@@ -17,7 +18,8 @@ C_DIR = Path(__file__).parent / "c"
 CORE_SOURCES = ["core.c"]  # of plant_fmu/src
 MODEL_SOURCES = ["urdf_arm.c"]  # of c/
 CORE_HEADERS = ["model.h"]
-MODEL_HEADERS = ["model_config.h", "spatial.h"]
+MODEL_HEADERS = ["model_config.h"]
+GENERATED_HEADER = "arm_aba.h"  # the arm's dynamics, included by urdf_arm.c
 
 
 def default_urdf_fmu_path(urdf: Path, fmi_version: int = 3) -> Path:
@@ -32,6 +34,7 @@ def urdf_fmu_contents(arm: Arm, fmi_version: int = 3) -> dict[str, bytes]:
     sources = {name: (base.SOURCE_DIR / name).read_bytes() for name in CORE_SOURCES + CORE_HEADERS + glue}
     sources.update({name: (C_DIR / name).read_bytes() for name in MODEL_SOURCES + MODEL_HEADERS})
     sources["variables.def"] = variables_def().encode()
+    sources[GENERATED_HEADER] = aba_function(arm).encode()
     arm_text = arm_file_text(arm).encode()
     token = base_md.instantiation_token({**sources, f"resources/{ARM_FILE}": arm_text})
     files = {f"sources/{name}": content for name, content in sources.items()}

@@ -1,6 +1,7 @@
 /* Sizes of the UrdfArm model (urdf_arm.c), for the model-independent core (plant_fmu/src/model.h).
- * One binary serves any serial arm of up to MAX_JOINTS joints: the arm itself is read from the FMU's
- * resources at instantiation, and the variables of joints beyond its count are never used. */
+ * The variables are laid out for MAX_JOINTS joints whatever the arm: its dynamics are generated for it
+ * (arm_aba.h), its joint count, damping, friction and limits read from the FMU's resources at
+ * instantiation, and the variables of joints beyond its count are never used. */
 #ifndef MODEL_CONFIG_H
 #define MODEL_CONFIG_H
 

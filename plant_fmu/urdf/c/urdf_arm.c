@@ -4,7 +4,8 @@
  * with reflected rotor inertias (armature) on M's diagonal, Coulomb friction smoothed as
  * friction tanh(qdot / friction_velocity), gravity g along world -z, disturbance torques as sums of
  * sinusoids per joint, and a point-mass payload at the flange (the last joint's frame) from t_load.
- * qddot comes from Featherstone's articulated-body algorithm (RBDA, 2008, table 7.1), O(n). */
+ * qddot comes from Featherstone's articulated-body algorithm (RBDA, 2008, table 7.1), O(n), generated
+ * for the arm at build time with its constants as literals (arm_aba.h, plant_fmu/urdf/aba_codegen.py). */
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
@@ -12,7 +13,7 @@
 #include <string.h>
 
 #include "model.h"
-#include "spatial.h"
+#include "arm_aba.h" /* generated for the arm: arm_aba(), ABA_JOINTS */
 
 #define N_SINUSOIDS 4
 #define DISTURBANCE_TERMS (1 + 3 * N_SINUSOIDS) /* offset, then amp, omega, phase per sinusoid */
@@ -21,50 +22,23 @@ _Static_assert(VR_q12 == VR_q1 + MAX_JOINTS - 1, "the joints' values of a signal
 
 #define VJ(name, j) (comp->data.value[VR_##name##1 + (j)]) /* joint j's (0-based) value of q1..q12 etc. */
 
-/* Each body's frame is its URDF joint frame turned so that the joint axis is its z axis (a constant
- * rotation, chosen at load): a joint's motion subspace is then a unit vector, and its rotation one
- * about z. qddot, the only output of the dynamics, does not depend on the bodies' frames. */
+/* What the C reads of the arm at run time; its frames, origins, inertias and armatures are literals in
+ * the generated arm_aba.h (plant_fmu/urdf/aba_codegen.py), built from the same arm file. */
 typedef struct {
     int n;
-    bool prismatic[MAX_JOINTS];
-    double F[MAX_JOINTS][9]; /* rotation from the previous body's frame to this one's at q = 0 */
-    double origin[MAX_JOINTS][3]; /* this body's origin in the previous body's frame at q = 0 */
-    double inertia[MAX_JOINTS][36]; /* spatial inertia about the body's origin, body coordinates */
-    double flange_turn[9]; /* the last body's URDF link frame to its frame here: for the payload */
-    double armature[MAX_JOINTS], damping[MAX_JOINTS], friction[MAX_JOINTS];
+    double damping[MAX_JOINTS], friction[MAX_JOINTS];
     double lower[MAX_JOINTS], upper[MAX_JOINTS]; /* position limits; -inf / inf where the URDF has none */
 } Arm;
 
 #define ARM ((const Arm *)comp->model)
 #define NUMBERS_PER_JOINT 30 /* after the joint type: see arm_file.py */
 
-/* A rotation (row-major) whose third column is the unit vector a: the identity for a = z. */
-static void turn_z_to(const double a[3], double Ra[9]) {
-    const double h[3] = {fabs(a[0]) < 0.9 ? 1.0 : 0.0, fabs(a[0]) < 0.9 ? 0.0 : 1.0, 0.0};
-    const double ha = h[0] * a[0] + h[1] * a[1];
-    double x[3] = {h[0] - ha * a[0], h[1] - ha * a[1], h[2] - ha * a[2]}, y[3];
-    const double norm = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
-    for (int i = 0; i < 3; i++) x[i] /= norm;
-    cross3(a, x, y);
-    for (int i = 0; i < 3; i++) {
-        Ra[3 * i] = x[i];
-        Ra[3 * i + 1] = y[i];
-        Ra[3 * i + 2] = a[i];
-    }
-}
-
-/* A joint's line as read: the URDF's frames. */
-typedef struct {
-    double E0[9], p0[3], axis[3], inertia[36];
-} JointLine;
-
 /* One joint's line: R|P, origin rotation (9), origin (3), axis (3), mass, com (3), inertia about the
  * com (ixx ixy ixz iyy iyz izz), armature, damping, friction, lower, upper. */
-static const char *read_joint(char *line, Arm *arm, int j, JointLine *joint) {
+static const char *read_joint(char *line, Arm *arm, int j) {
     char *p = line;
     while (*p == ' ') p++;
     if (*p != 'R' && *p != 'P') return "a joint line starts with R (revolute) or P (prismatic)";
-    arm->prismatic[j] = *p == 'P';
     p++;
     double v[NUMBERS_PER_JOINT];
     for (int k = 0; k < NUMBERS_PER_JOINT; k++) {
@@ -74,48 +48,11 @@ static const char *read_joint(char *line, Arm *arm, int j, JointLine *joint) {
         if (end == p || errno == ERANGE) return "a joint line has 30 numbers after its type";
         p = end;
     }
-    memcpy(joint->E0, v, sizeof joint->E0);
-    memcpy(joint->p0, v + 9, sizeof joint->p0);
-    memcpy(joint->axis, v + 12, sizeof joint->axis);
-    const double mass = v[15], *com = v + 16, *I = v + 19;
-    const double Ic[9] = {I[0], I[1], I[2], I[1], I[3], I[4], I[2], I[4], I[5]};
-    memset(joint->inertia, 0, sizeof joint->inertia);
-    add_body_inertia(mass, com, Ic, joint->inertia);
-    arm->armature[j] = v[25];
     arm->damping[j] = v[26];
     arm->friction[j] = v[27];
     arm->lower[j] = v[28];
     arm->upper[j] = v[29];
     return NULL;
-}
-
-/* The arm in the turned frames (see Arm) from its joints' lines. With Ra the turn of a body's URDF
- * frame (x_urdf = Ra x): F = (Ra_prev^T E0 Ra)^T, origin = Ra_prev^T p0, inertia = Ra^T I Ra blockwise. */
-static void turn_frames(Arm *arm, const JointLine joints[]) {
-    double Ra_prev[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}; /* the base keeps the URDF's root frame: gravity is along its -z */
-    for (int j = 0; j < arm->n; j++) {
-        const JointLine *joint = &joints[j];
-        double Ra[9], E0Ra[9], G[9];
-        turn_z_to(joint->axis, Ra);
-        mat3_mul(joint->E0, Ra, E0Ra);
-        mat3t_mul(Ra_prev, E0Ra, G);
-        for (int i = 0; i < 3; i++)
-            for (int k = 0; k < 3; k++) arm->F[j][3 * i + k] = G[3 * k + i];
-        mat3t_vec(Ra_prev, joint->p0, arm->origin[j]);
-        for (int bi = 0; bi < 6; bi += 3)
-            for (int bk = 0; bk < 6; bk += 3) {
-                double block[9], T[9], turned[9];
-                for (int i = 0; i < 3; i++)
-                    for (int k = 0; k < 3; k++) block[3 * i + k] = joint->inertia[6 * (bi + i) + bk + k];
-                mat3_mul(block, Ra, T);
-                mat3t_mul(Ra, T, turned);
-                for (int i = 0; i < 3; i++)
-                    for (int k = 0; k < 3; k++) arm->inertia[j][6 * (bi + i) + bk + k] = turned[3 * i + k];
-            }
-        memcpy(Ra_prev, Ra, sizeof Ra);
-    }
-    for (int i = 0; i < 3; i++)
-        for (int k = 0; k < 3; k++) arm->flange_turn[3 * i + k] = Ra_prev[3 * k + i];
 }
 
 /* The next line that is neither blank nor a # comment, or NULL at the end. */
@@ -152,16 +89,16 @@ bool model_load(ModelInstance *comp, const char *resource_dir) {
         problem = "the first line must be: sofntsm-urdf-arm 1 <joint count>";
     else if (arm->n < 1 || arm->n > MAX_JOINTS)
         problem = "the joint count must be 1..12";
-    JointLine joints[MAX_JOINTS];
     for (int j = 0; !problem && j < arm->n; j++)
-        problem = next_line(file, line, sizeof line) ? read_joint(line, arm, j, &joints[j]) : "fewer joint lines than joints";
+        problem = next_line(file, line, sizeof line) ? read_joint(line, arm, j) : "fewer joint lines than joints";
+    if (!problem && arm->n != ABA_JOINTS)
+        problem = "its joint count is not the compiled dynamics' (arm_aba.h): the FMU is damaged";
     fclose(file);
     if (problem) {
         core_log(comp, STATUS_ERROR, "logStatusError", "%s: %s", path, problem);
         free(arm);
         return false;
     }
-    turn_frames(arm, joints);
     comp->model = arm;
     return true;
 }
@@ -233,94 +170,6 @@ void model_time_terms(const ModelInstance *comp, double t, double tau_d[N_TIME_T
     for (int j = 0; j < ARM->n; j++) tau_d[j] = sinusoid_sum(t, &comp->data.value[VR_d1_offset + j * DISTURBANCE_TERMS]);
 }
 
-/* Featherstone's articulated-body algorithm: joint accelerations for joint forces tau. In the turned
- * frames joint j moves along (prismatic) or about (revolute) its body's z axis: its motion subspace is
- * the unit vector e_k, k = 5 or 2, so IA S is column k of IA and S^T f is f[k]. */
-static void articulated_body(const ModelInstance *comp, const double q[], const double qd[], const double tau[],
-                             double qdd[]) {
-    const Arm *arm = ARM;
-    const int n = arm->n;
-    double E[MAX_JOINTS][9], r[MAX_JOINTS][3], v[MAX_JOINTS][6], c[MAX_JOINTS][6];
-    double IA[MAX_JOINTS][36], pA[MAX_JOINTS][6], U[MAX_JOINTS][6], D_inv[MAX_JOINTS], u[MAX_JOINTS];
-    /* the last body's inertia: with the payload once it is picked up */
-    const double *I_last = arm->inertia[n - 1];
-    if (comp->data.load_active && V(payload_mass) > 0.0) {
-        const double com_flange[3] = {V(payload_com_x), V(payload_com_y), V(payload_com_z)}, point[9] = {0};
-        double com[3];
-        mat3_vec(arm->flange_turn, com_flange, com);
-        memcpy(IA[n - 1], I_last, sizeof IA[n - 1]);
-        add_body_inertia(V(payload_mass), com, point, IA[n - 1]);
-        I_last = IA[n - 1];
-    }
-    for (int j = 0; j < n; j++) { /* the joints' transforms first: independent of each other */
-        const double *F = arm->F[j];
-        if (arm->prismatic[j]) {
-            memcpy(E[j], F, sizeof E[j]);
-            for (int i = 0; i < 3; i++) r[j][i] = arm->origin[j][i] + F[6 + i] * q[j]; /* along z: F's last row */
-        } else {
-            /* E = Rz(q)^T F */
-            const double s = sin(q[j]), co = cos(q[j]);
-            for (int i = 0; i < 3; i++) {
-                E[j][i] = co * F[i] + s * F[3 + i];
-                E[j][3 + i] = co * F[3 + i] - s * F[i];
-                E[j][6 + i] = F[6 + i];
-                r[j][i] = arm->origin[j][i];
-            }
-        }
-    }
-    for (int j = 0; j < n; j++) {
-        const int k = arm->prismatic[j] ? 5 : 2;
-        if (j == 0) memset(v[j], 0, sizeof v[j]);
-        else motion_to_child(E[j], r[j], v[j - 1], v[j]);
-        v[j][k] += qd[j];
-        /* c = v x (e_k qd): e_2 rotates the angular and linear velocity, e_5 the angular one into the linear part */
-        const double *w = v[j], *lin = v[j] + 3, *turned = k == 2 ? lin : w;
-        c[j][0] = k == 2 ? w[1] * qd[j] : 0.0;
-        c[j][1] = k == 2 ? -w[0] * qd[j] : 0.0;
-        c[j][2] = 0.0;
-        c[j][3] = turned[1] * qd[j];
-        c[j][4] = -turned[0] * qd[j];
-        c[j][5] = 0.0;
-    }
-    for (int j = 0; j < n; j++) { /* the bodies' velocity-product forces: independent of each other */
-        double Iv[6];
-        sym6_vec(j == n - 1 ? I_last : arm->inertia[j], v[j], Iv);
-        cross_force(v[j], Iv, pA[j]);
-    }
-    /* IA[j] of a body with a child is its own inertia plus what the child passes on to it */
-    for (int j = n - 1; j >= 0; j--) {
-        const int k = arm->prismatic[j] ? 5 : 2;
-        const double *I = j == n - 1 ? I_last : IA[j];
-        for (int i = 0; i < 6; i++) U[j][i] = I[6 * i + k];
-        D_inv[j] = 1.0 / (U[j][k] + arm->armature[j]);
-        u[j] = tau[j] - pA[j][k];
-        if (j == 0) continue;
-        /* the articulated inertia less the joint's part, Ia = I - U U^T / D, passes on Ia c + U u / D */
-        double W[6], Ic[6], pa[6], pa_parent[6];
-        for (int i = 0; i < 6; i++) W[i] = U[j][i] * D_inv[j];
-        sym6_vec_c(I, c[j], Ic);
-        double Wc = 0.0;
-        for (int i = 0; i < 6; i++) Wc += W[i] * c[j][i];
-        for (int i = 0; i < 6; i++) pa[i] = pA[j][i] + (Ic[i] - U[j][i] * Wc) + W[i] * u[j];
-        articulated_to_parent(E[j], r[j], I, U[j], W, arm->inertia[j - 1], IA[j - 1]);
-        force_to_parent(E[j], r[j], pa, pa_parent);
-        for (int i = 0; i < 6; i++) pA[j - 1][i] += pa_parent[i];
-    }
-    /* the base accelerates upwards at g: gravity on every body without a force term */
-    double a_parent[6] = {0, 0, 0, 0, 0, V(g)}, a[6];
-    for (int j = 0; j < n; j++) {
-        motion_to_child(E[j], r[j], a_parent, a);
-        double Ua = 0.0;
-        for (int i = 0; i < 6; i++) {
-            a[i] += c[j][i];
-            Ua += U[j][i] * a[i];
-        }
-        qdd[j] = (u[j] - Ua) * D_inv[j];
-        a[arm->prismatic[j] ? 5 : 2] += qdd[j];
-        memcpy(a_parent, a, sizeof a);
-    }
-}
-
 void model_derivatives(const ModelInstance *comp, const double tau_d[N_TIME_TERMS], const double x[N_STATES],
                        double dx[N_STATES]) {
     const Arm *arm = ARM;
@@ -332,7 +181,10 @@ void model_derivatives(const ModelInstance *comp, const double tau_d[N_TIME_TERM
     }
     memset(dx, 0, N_STATES * sizeof *dx); /* joints beyond the arm's stay at rest */
     memcpy(dx, qd, (size_t)arm->n * sizeof *dx);
-    articulated_body(comp, q, qd, tau, dx + MAX_JOINTS);
+    /* the payload at the flange once it is picked up */
+    const double payload_mass = comp->data.load_active ? V(payload_mass) : 0.0;
+    const double payload_com[3] = {V(payload_com_x), V(payload_com_y), V(payload_com_z)};
+    arm_aba(q, qd, tau, V(g), payload_mass, payload_com, dx + MAX_JOINTS);
 }
 
 void model_initialize(ModelInstance *comp) {

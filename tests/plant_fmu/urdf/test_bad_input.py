@@ -115,13 +115,16 @@ def test_the_structural_parameter_is_the_urdf_joint_count(urdf_fmu, tmp_path):
             fmu.setUInt64([vr["n_joints"]], [4])  # structural: before initialization only
 
 
-def test_a_damaged_arm_file_refuses_instantiation_naming_it(urdf_fmu, tmp_path):
+@pytest.mark.parametrize("count, problem", [(7, "fewer joint lines than joints"),
+                                            (5, "its joint count is not the compiled dynamics' (arm_aba.h): "
+                                                "the FMU is damaged")])
+def test_a_damaged_arm_file_refuses_instantiation_naming_it(urdf_fmu, tmp_path, count, problem):
     damaged = tmp_path / "damaged.fmu"
     with zipfile.ZipFile(urdf_fmu(SIX_JOINT_ARM, 3)) as source, zipfile.ZipFile(damaged, "w") as target:
         for item in source.infolist():
             content = source.read(item)
             if item.filename == "resources/arm.txt":
-                content = content.replace(b"sofntsm-urdf-arm 1 6", b"sofntsm-urdf-arm 1 7")
+                content = content.replace(b"sofntsm-urdf-arm 1 6", f"sofntsm-urdf-arm 1 {count}".encode())
             target.writestr(item, content)
     description = read_model_description(damaged)
     fmu = FMU3Slave(guid=description.guid, unzipDirectory=extract(damaged, tmp_path / "unzipped"),
@@ -129,4 +132,4 @@ def test_a_damaged_arm_file_refuses_instantiation_naming_it(urdf_fmu, tmp_path):
     messages = []
     with pytest.raises(Exception, match="Failed to instantiate"):
         fmu.instantiate(logMessage=lambda env, status, category, message: messages.append(message.decode()))
-    assert len(messages) == 1 and messages[0].endswith("arm.txt: fewer joint lines than joints")
+    assert len(messages) == 1 and messages[0].endswith(f"arm.txt: {problem}")
