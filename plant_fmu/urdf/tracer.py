@@ -24,20 +24,33 @@ class Code:
         self.lines: list[str] = []
         self.prefix = prefix
         self._known: dict[str, Var] = {}
+        self._operands: list[tuple[str, ...]] = []  # per line, the names it reads
 
     def var(self, expression: str) -> Var:
         """A run-time input, as the C expression that reads it (e.g. q[0])."""
         return Var(self, expression)
 
-    def emit(self, expression: str) -> Var:
+    def emit(self, expression: str, *operands) -> Var:
         if expression not in self._known:
             name = f"{self.prefix}{len(self.lines)}"
             self.lines.append(f"const double {name} = {expression};")
+            self._operands.append(tuple(x.name for x in operands if isinstance(x, Var)))
             self._known[expression] = Var(self, name)
         return self._known[expression]
 
+    def needed_lines(self, results) -> list[str]:
+        """The lines the results (values) depend on, in order: what was computed and never used
+        drops out (a C compiler would warn of it)."""
+        wanted = {x.name for x in results if isinstance(x, Var)}
+        keep = [False] * len(self.lines)
+        for i in range(len(self.lines) - 1, -1, -1):
+            if f"{self.prefix}{i}" in wanted:
+                keep[i] = True
+                wanted.update(self._operands[i])
+        return [line for line, kept in zip(self.lines, keep) if kept]
+
     def call(self, function: str, x) -> float | Var:
-        return self.emit(f"{function}({_text(x)})")
+        return self.emit(f"{function}({_text(x)})", x)
 
     def op(self, a, symbol: str, b) -> float | Var:
         a_known, b_known = not isinstance(a, Var), not isinstance(b, Var)
@@ -52,7 +65,7 @@ class Code:
             if b_known and b == 0.0:
                 return a
             if a_known and a == 0.0:
-                return self.emit(f"-{_text(b)}")
+                return self.emit(f"-{_text(b)}", b)
         elif symbol == "*":
             if (a_known and a == 0.0) or (b_known and b == 0.0):
                 return 0.0  # run-time values are finite: the core refuses non-finite states
@@ -62,7 +75,7 @@ class Code:
                 return a if b > 0 else self.op(0.0, "-", a)
         elif symbol == "/" and b_known and b == 1.0:
             return a
-        return self.emit(f"{_text(a)} {symbol} {_text(b)}")
+        return self.emit(f"{_text(a)} {symbol} {_text(b)}", a, b)
 
 
 def _text(x) -> str:

@@ -26,6 +26,16 @@ def test_known_operands_fold_and_only_run_time_ones_emit_lines():
     assert code.lines[-1].endswith("= x + y;")
 
 
+def test_only_the_lines_a_result_needs_are_kept():
+    code = Code()
+    x, y = code.var("x"), code.var("y")
+    unused, product = x + y, x * y
+    result = product - 2.0
+    assert code.needed_lines([result, 1.0]) == [f"const double {product.name} = x * y;",
+                                                 f"const double {result.name} = {product.name} - 2.0;"]
+    assert unused.name not in " ".join(code.needed_lines([result]))
+
+
 def test_literals_read_back_exactly():
     for value in (0.1, -2.5e-300, 1.0 / 3.0, 123456789.123):
         assert float(literal(value).strip("()")) == value
