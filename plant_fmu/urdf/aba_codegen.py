@@ -1,7 +1,7 @@
 """The C of one arm's articulated-body algorithm (Featherstone, RBDA 2008, table 7.1), generated at
 build time with the arm's constant joint frames, origins, inertias and armatures as literals: the
 zeros of a real arm's frames and inertias drop out and every loop is unrolled (tracer.py), which
-makes qddot about twice as fast as the generic C reading them at run time.
+halves the six-joint plant step against a generic C reading them at run time (bench_plant_step).
 
 Each body's frame is its URDF joint frame turned so that the joint axis is its z axis (a constant
 rotation): a joint's motion subspace is then the unit vector e_k (k = 2 revolute, 5 prismatic) and

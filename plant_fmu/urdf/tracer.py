@@ -5,8 +5,6 @@ algorithm on a mix of the two writes that algorithm specialised to its constants
 
 from __future__ import annotations
 
-Value = "float | Var"
-
 
 def literal(x: float) -> str:
     """A C double literal that reads back as exactly x (repr is Python's shortest round trip)."""

@@ -1,5 +1,5 @@
-/* Physics of any serial arm of revolute and prismatic joints a URDF describes, read at instantiation
- * from resources/arm.txt (written by plant_fmu/urdf/arm_file.py):
+/* Physics of the serial arm of revolute and prismatic joints a URDF describes, its joint count,
+ * damping, friction and limits read at instantiation from resources/arm.txt (plant_fmu/urdf/arm_file.py):
  *     M(q) qddot + C(q, qdot) qdot + G(q) = tau + tau_ext + tau_d(t) - damping qdot - friction(qdot)
  * with reflected rotor inertias (armature) on M's diagonal, Coulomb friction smoothed as
  * friction tanh(qdot / friction_velocity), gravity g along world -z, disturbance torques as sums of
