@@ -144,16 +144,23 @@ class VirtualDrives:
 
     # --- frames ----------------------------------------------------------------------------------
     def poll(self, timeout_s: float) -> bool:
-        """Handle at most one frame, waiting up to timeout_s (less when a heartbeat or a watchdog is
-        due). True if it came from another node than these drives."""
+        """Handle the frames that have come, waiting up to timeout_s for the first (less when a
+        heartbeat or a watchdog is due), then judge the axis watchdogs. True if any came from another
+        node than these drives. The watchdogs are judged with the receive queue drained, so that a
+        stall of this process is not blamed on a master whose frames wait in the queue (or after
+        watchdog_timeout_ms of frames without the queue emptying: drives that cannot keep up are no safer)."""
         timeout_s = max(0.0, min(timeout_s, self._next_deadline() - time.monotonic()))
         msg = self.bus.recv(timeout_s)
-        own = False
-        if msg is not None:
-            own = self._is_own(msg)
+        other = False
+        started = time.monotonic()
+        while msg is not None:
+            other |= not self._is_own(msg)
             self.handle(msg)
+            if time.monotonic() - started > self._watchdog_s:
+                break
+            msg = self.bus.recv(0.0)
         self.check_watchdogs()
-        return msg is not None and not own
+        return other
 
     def _next_deadline(self) -> float:
         deadline = self._next_heartbeat
