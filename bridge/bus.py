@@ -12,6 +12,7 @@ and checks (bridge.wire.is_unsupported refuses FD frames) stay as they are."""
 from __future__ import annotations
 
 import socket
+import struct
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -24,6 +25,12 @@ if TYPE_CHECKING:
 # Interfaces whose bitrate is not set through python-can (socketcan: `ip link`; the others have none).
 _NO_BITRATE = ("socketcan", "virtual", "udp_multicast")
 DEFAULT_CHANNEL = {"virtual": "sofntsm", "udp_multicast": "239.74.163.2", "socketcan": "vcan0"}
+
+
+# Linux socket options (asm-generic/socket.h; Python's socket module names neither): SO_MEMINFO gives
+# the socket's sk_meminfo counters, SO_RCVBUFFORCE a receive buffer past net.core.rmem_max (CAP_NET_ADMIN)
+_SO_MEMINFO, _SK_MEMINFO_VARS, _SK_MEMINFO_DROPS = 55, 9, 8
+_SO_RCVBUFFORCE = 33
 
 
 class BusConfigError(ValueError):
@@ -166,3 +173,48 @@ def filter_to_ids(bus: can.BusABC, ids) -> list[dict] | None:
     filters = [{"can_id": cob, "can_mask": 0x7FF, "extended": False} for cob in sorted(ids)]
     bus.set_filters(filters)
     return filters
+
+
+def _kernel_socket(bus: can.BusABC) -> socket.socket | None:
+    """The bus's own kernel socket where it has one (socketcan; an FdFrames: its inner bus's)."""
+    sock = getattr(getattr(bus, "wrapped", bus), "socket", None)
+    return sock if isinstance(sock, socket.socket) else None
+
+
+def receive_drops(bus: can.BusABC) -> int | None:
+    """Frames the kernel dropped for this bus's socket since it was opened because its receive queue
+    was full (the reader did not keep up: a stalled process), or None where the interface has no
+    kernel socket. SO_MEMINFO's drop counter, the one SO_RXQ_OVFL reports per frame (python-can 4.6
+    takes exactly one control message per frame, its timestamp, so SO_RXQ_OVFL cannot be switched on)."""
+    sock = _kernel_socket(bus)
+    if sock is None:
+        return None
+    try:
+        info = sock.getsockopt(socket.SOL_SOCKET, _SO_MEMINFO, 4 * _SK_MEMINFO_VARS)
+    except OSError:  # a kernel older than 4.12
+        return None
+    return struct.unpack_from(f"{_SK_MEMINFO_VARS}I", info)[_SK_MEMINFO_DROPS]
+
+
+def enlarge_receive_buffer(bus: can.BusABC, nbytes: int) -> int | None:
+    """Ask for a receive buffer of nbytes on the bus's kernel socket (past net.core.rmem_max where the
+    process may: SO_RCVBUFFORCE), so that a reader stalled for a while loses no frame; returns the
+    buffer the kernel granted (bytes, as it accounts them: frames with their overhead), None without a socket."""
+    sock = _kernel_socket(bus)
+    if sock is None:
+        return None
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, _SO_RCVBUFFORCE, nbytes)
+    except OSError:  # not permitted: as much as net.core.rmem_max allows
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, nbytes)
+    return sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+
+
+def dropped_frames_text(bus: can.BusABC) -> str | None:
+    """What to say when frames are missing on this bus: the kernel's count of frames dropped from its
+    full receive queue, or None if it dropped none (or cannot tell)."""
+    drops = receive_drops(bus)
+    if not drops:
+        return None
+    return (f"the kernel dropped {drops} frame{'s' if drops != 1 else ''} for this side's socket: its receive "
+            "queue was full (the process did not read in time: a stall)")

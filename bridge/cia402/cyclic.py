@@ -31,6 +31,7 @@ from collections import deque
 import can
 import canopen
 
+from bridge.bus import dropped_frames_text
 from bridge.cia402 import cob_ids
 from bridge.cia402.cob_ids import count_unhandled
 from bridge.wire import is_unsupported
@@ -185,9 +186,11 @@ class CyclicExchange:
         if msg.dlc != 1 or msg.data[0] != expected % SYNC_COUNTER_OVERFLOW + 1:
             self.rejected_frames["foreign_sync"] += 1
             seen = f"counter {msg.data[0]}" if msg.dlc else "no counter"
+            cause = dropped_frames_text(self.bus)  # SYNCs lost in this master's full queue, or not its SYNC
             raise SafeStop(f"t = {self._t():.6f} s: a SYNC with {seen} on {self.bus_name}, this master's next "
-                           f"carries {expected % SYNC_COUNTER_OVERFLOW + 1}: another SYNC producer or a forged "
-                           "frame (the drives answer it as their period)")
+                           f"carries {expected % SYNC_COUNTER_OVERFLOW + 1}: " + (
+                               f"SYNCs lost: {cause}" if cause else
+                               "another SYNC producer or a forged frame (the drives answer it as their period)"))
         self.frames_handled["sync"] += 1
         self._sync_index = expected
         self._sync_time = msg.timestamp
