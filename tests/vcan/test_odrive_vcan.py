@@ -47,8 +47,9 @@ def lockstep_run(tmp_path_factory):
     # the watchdogs run on the wall clock even in lockstep, and Python under QEMU TCG pauses for
     # hundreds of ms now and then, seconds on a loaded host (the axis watchdog expired at t = 0 with
     # 3000 ms): wide time-outs here (their own tests are in tests/bridge/odrive). Heartbeats at
-    # ODrive's default 100 ms, not the file's 10 ms: 200 frames/s of them filled the CAN log's socket
-    # while a loaded host stalled the control process, most likely (the log held 292 of 300 requests)
+    # ODrive's default 100 ms, not the file's 10 ms: with the kernel's default receive buffer the CAN
+    # log held 292 of 300 requests on a loaded host (its socket now asks for a larger one, and says
+    # what the kernel dropped)
     config = odrive_file(tmp_path, heartbeat_msg_rate_ms=100, heartbeat_timeout_ms=30_000, watchdog_timeout_ms=30_000,
                          reply_timeout_ms=30_000)
     control, drive = run_pair(CHANNEL, tmp_path, drive_args=("--drives", config),
@@ -93,7 +94,7 @@ def test_the_can_log_of_the_run_decodes_with_the_dbc(lockstep_run):
         elif msg.arbitration_id in ids and not msg.is_error_frame:
             message = db.get_message_by_frame_id(msg.arbitration_id)
             decoded.setdefault(message.name, []).append(message.decode(msg.data))
-    assert requests == 300  # one remote request per period: the time base
+    assert requests == 300, err  # one remote request per period: the time base (a log missing frames says why there)
     turns_per_rad = 50 / (2 * math.pi)
     assert [f["Pos_Estimate"] for f in decoded["shoulder_Get_Encoder_Estimates"]] == \
         [f32(q * turns_per_rad) for q in trace["q1"]]

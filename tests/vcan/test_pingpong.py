@@ -158,7 +158,7 @@ def test_checker_reports_corrupted_frames(vcan_channel):
         vcan_channel,
         requests,
         "--flip-byte", "5", "--wrong-id", "11", "--drop", "14",
-        reply_timeout=1.0,
+        reply_timeout=5.0,  # the dropped frame waits it out once; a reply later than this would count as missing
     )  # fmt: skip
     assert (rc, err) == (0, "")
     found = [(m.index, m.kind) for m in find_mismatches(requests, replies, extra)]
