@@ -23,6 +23,8 @@ _NOISE_CHANNELS: dict[str, tuple[int, ...]] = {"q": (0,), "qdot": (1,), "both": 
 # t = k·dt computed (or accumulated) in floating point switches the held value at the intended period.
 _BOUNDARY_TOLERANCE = 1e-6
 
+NOISE_BLOCK = 256  # hold periods drawn from one generator (GaussianNoise)
+
 
 _FLOAT64 = np.dtype(float)
 
@@ -58,10 +60,12 @@ class GaussianNoise:
     variance_rad2 is in rad² on positions, (rad/s)² on velocities. joints lists the 0-based joint indices
     that get noise (None: all).
 
-    The value held over [k·hold_s, (k+1)·hold_s) on joint j is drawn from a generator seeded with
-    (seed, channel, j, k), channel 0 for q and 1 for qdot. It depends on nothing else: a run is reproducible
-    whatever the calling pattern, noise on q is the same whether or not qdot also gets noise, and a stage
-    restricted to some joints draws, for them, what a stage over all joints draws.
+    The value held over [k·hold_s, (k+1)·hold_s) on joint j is draw k mod B of the B = NOISE_BLOCK
+    standard normals of a generator seeded with (seed, channel, j, k // B), channel 0 for q and 1 for
+    qdot. It depends on nothing else: a run is reproducible whatever the calling pattern, noise on q is
+    the same whether or not qdot also gets noise, and a stage restricted to some joints draws, for them,
+    what a stage over all joints draws. (A generator per block, not per period: seeding one costs
+    ~7 µs, 87 µs a period for six joints on both channels.)
     """
 
     def __init__(
@@ -88,11 +92,11 @@ class GaussianNoise:
         self.on = on
         self.joints = None if joints is None else tuple(joints)
         self._std = math.sqrt(variance_rad2)
-        self._held_for: tuple[int, int] | None = None  # (period k, number of joints) that _held is for
-        self._held = np.empty((2, 0))
+        self._block_for: tuple[int, int] | None = None  # (block k // B, number of joints) _block is for
+        self._block = np.empty((NOISE_BLOCK, 2, 0))  # [k mod B, channel, joint]: offsets of the block
 
     def reset(self) -> None:
-        self._held_for = None
+        self._block_for = None
 
     def __call__(self, t: float, q: ArrayLike, qdot: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         q = np.array(q, dtype=float)
@@ -100,21 +104,23 @@ class GaussianNoise:
         period = math.floor(t / self.hold_s + _BOUNDARY_TOLERANCE)
         if period < 0:
             raise ValueError(f"noise is defined for t >= 0, got t = {t}")
-        if self._held_for != (period, q.size):
-            self._held = self._draw(period, q.size)
-            self._held_for = (period, q.size)
-        return q + self._held[0], qdot + self._held[1]
+        block, index = divmod(period, NOISE_BLOCK)
+        if self._block_for != (block, q.size):
+            self._block = self._draw(block, q.size)
+            self._block_for = (block, q.size)
+        held = self._block[index]
+        return q + held[0], qdot + held[1]
 
-    def _draw(self, period: int, n_joints: int) -> np.ndarray:
-        """Offsets for one hold period, shape (2, n_joints): row 0 on q, row 1 on qdot."""
+    def _draw(self, block: int, n_joints: int) -> np.ndarray:
+        """Offsets for the hold periods of one block, shape (B, 2, n_joints): [k mod B, 0] on q, [., 1] on qdot."""
         joints = range(n_joints) if self.joints is None else self.joints
         if any(j >= n_joints for j in joints):
             raise ValueError(f"noise joints {list(joints)} out of range for {n_joints} joints")
-        offsets = np.zeros((2, n_joints))
+        offsets = np.zeros((NOISE_BLOCK, 2, n_joints))
         for channel in _NOISE_CHANNELS[self.on]:
             for j in joints:
-                rng = np.random.default_rng((self.seed, channel, j, period))
-                offsets[channel, j] = self._std * rng.standard_normal()
+                rng = np.random.default_rng((self.seed, channel, j, block))
+                offsets[:, channel, j] = self._std * rng.standard_normal(NOISE_BLOCK)
         return offsets
 
 

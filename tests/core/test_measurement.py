@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from core.measurement import Chain, GaussianNoise, Identity, Quantizer, measurement_from_spec
+from core.measurement import NOISE_BLOCK, Chain, GaussianNoise, Identity, Quantizer, measurement_from_spec
 from core.spec import SpecError
 
 Q = np.array([0.2, 2.1])
@@ -47,6 +47,20 @@ def test_reset_restarts_the_same_sequence():
     first = noise_trace(stage, times)
     stage.reset()
     np.testing.assert_array_equal(noise_trace(stage, times), first)
+
+
+def test_noise_depends_on_the_time_only_not_on_the_calling_order():
+    """Values are drawn a block of hold periods at a time: jumping back and forth across blocks
+    (as a run after a skipped period or a second stage would) gives what calls in order give."""
+    hold_periods = np.arange(3 * NOISE_BLOCK + 7)
+    times = hold_periods * HOLD
+    in_order = noise_trace(GaussianNoise(0.001, HOLD, seed=3, on="both"), times)
+    shuffled = np.random.default_rng(0).permutation(len(times))
+    jumping = noise_trace(GaussianNoise(0.001, HOLD, seed=3, on="both"), times[shuffled])
+    np.testing.assert_array_equal(jumping, in_order[shuffled])
+    # and a block's values are not a neighbour's again
+    per_block = in_order[: 3 * NOISE_BLOCK, 0, 0].reshape(3, NOISE_BLOCK)
+    assert len({tuple(block) for block in per_block}) == 3
 
 
 @pytest.mark.parametrize("accumulated", [False, True], ids=["t=k*dt", "t+=dt"])
