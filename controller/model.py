@@ -56,3 +56,24 @@ class FloatTerms(Protocol):
         """M, h, dM/dt and dh/dt at one state, flat: M's upper triangle row by row (n (n + 1) / 2
         values), h (n), dM/dt's upper triangle, dh/dt (n); units as in RobotModel."""
         ...
+
+
+
+class DynamicsTerms(Protocol):
+    """An optional capability of a RobotModel: M, h, dM/dt and dh/dt at one state from one call, and
+    solves with that M, for a model whose terms share their work (one Pinocchio pass gives all four,
+    and a factorisation that knows the chain's structure beats a dense solve)."""
+
+    n_joints: int
+
+    def dynamics_terms(
+        self, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """M(q), h(q, q'), dM/dt and dh/dt(q, q', q''), as the RobotModel methods of those names give
+        them. The arrays may be the model's own buffers, overwritten by its next call: copy what you
+        keep across calls."""
+        ...
+
+    def solve_inertia(self, rhs: np.ndarray) -> np.ndarray:
+        """x with M x = rhs (n,), M that of the last dynamics_terms call."""
+        ...

@@ -127,6 +127,9 @@ class Sofntsm(TrackingController):
         # Fast paths on plain floats: a model that gives all its terms at once (controller.model.FloatTerms),
         # a reference that gives its samples (controller.reference.FloatSamples), an estimator on floats.
         self._float_terms = getattr(model, "terms", None)
+        # Else the generic path on arrays, from one call if the model offers it (controller.model.DynamicsTerms).
+        terms_model = model if hasattr(model, "dynamics_terms") else _SeparateTerms(model)
+        self._dynamics_terms, self._solve_inertia = terms_model.dynamics_terms, terms_model.solve_inertia
         self._reference_floats = getattr(reference, "sample_floats", None) or self._reference_as_floats
         self._estimate = getattr(self._estimator, "update_floats", None) or self._estimate_as_floats
         self._tau: list[float] = [0.0] * n
@@ -180,7 +183,7 @@ class Sofntsm(TrackingController):
         if self._float_terms is not None:
             tau_dot = _torque_rate_from_terms(self._float_terms(q_l, qdot_l, qddot_l), tau, w)
         else:
-            tau_dot = _torque_rate(self.model, q, qdot, np.array(qddot_l), tau, w)
+            tau_dot = _torque_rate(self._dynamics_terms(q, qdot, np.array(qddot_l)), self._solve_inertia, tau, w)
 
         v_hat_used = self._v_hat
         norm_sigma = math.hypot(*sigma)
@@ -228,15 +231,32 @@ class Sofntsm(TrackingController):
         return [min(max(x, -limit), limit) for x, limit in zip(tau, self._tau_max)]
 
 
+class _SeparateTerms:
+    """controller.model.DynamicsTerms of a RobotModel without it: its four methods, a dense solve."""
+
+    def __init__(self, model: RobotModel):
+        self._model = model
+        self._inertia = np.eye(model.n_joints)
+
+    def dynamics_terms(
+        self, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        model = self._model
+        self._inertia = model.M(q)
+        return self._inertia, model.h(q, qdot), model.M_dot(q, qdot), model.h_dot(q, qdot, qddot)
+
+    def solve_inertia(self, rhs: np.ndarray) -> np.ndarray:
+        return np.linalg.solve(self._inertia, rhs)
+
+
 def _torque_rate(
-    model: RobotModel, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray,
-    tau: list[float], w: list[float],
+    terms: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], solve_inertia, tau: list[float],
+    w: list[float],
 ) -> list[float]:
-    """h0' + M0' M0^-1 (tau - h0) + M0 w for any RobotModel."""
-    inertia = model.M(q)
-    qddot_nominal = np.linalg.solve(inertia, np.array(tau) - model.h(q, qdot))
-    rate = model.h_dot(q, qdot, qddot) + model.M_dot(q, qdot) @ qddot_nominal + inertia @ w
-    return rate.tolist()
+    """h0' + M0' M0^-1 (tau - h0) + M0 w from DynamicsTerms' (M0, h0, M0', h0') and its solve."""
+    inertia, h, inertia_rate, h_rate = terms
+    qddot_nominal = solve_inertia(np.subtract(tau, h))
+    return (h_rate + inertia_rate @ qddot_nominal + inertia @ w).tolist()
 
 
 def _torque_rate_from_terms(terms: tuple[float, ...], tau: list[float], w: list[float]) -> list[float]:

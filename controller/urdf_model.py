@@ -110,6 +110,29 @@ class UrdfModel:
         )
         return dh_dq @ qdot + dh_dqdot @ qddot
 
+    def dynamics_terms(
+        self, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """M, h, dM/dt, dh/dt (controller.model.DynamicsTerms) from one pass, computeRNEADerivatives
+        at zero acceleration: it leaves rnea(q, q', 0) = h in data.tau, d tau/d q'' = M in data.M
+        (symmetric: the Python binding fills the lower triangle) and the partial derivatives of h.
+        (C q')_i = c_ijk q'_j q'_k is a quadratic form in q', so d h/d q' = 2 C with C of the
+        Christoffel symbols, and dM/dt = C + C^T is the symmetric part of d h/d q'.
+        M and h are views of this model's pinocchio.Data: the next call on this model (any method)
+        overwrites them; copy them to keep them. M is factorised for solve_inertia."""
+        dh_dq, dh_dqdot, inertia = self._pin.computeRNEADerivatives(
+            self._model, self._data, q, qdot, self._zero
+        )
+        self._pin.cholesky.decompose(self._model, self._data)
+        inertia_rate = dh_dqdot + dh_dqdot.T
+        inertia_rate *= 0.5
+        return inertia, self._data.tau, inertia_rate, dh_dq @ qdot + dh_dqdot @ qddot
+
+    def solve_inertia(self, rhs: np.ndarray) -> np.ndarray:
+        """M^-1 rhs with the M of the last dynamics_terms call, by Pinocchio's Cholesky factors of
+        it (the chain's sparsity used; data.U, data.D, which no other method here writes)."""
+        return self._pin.cholesky.solve(self._model, self._data, rhs)
+
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
         """Joint origins 1..n (Pinocchio's placements oMi) and the flange for q (n,) or samples
         (m, n), m, world frame: (n + 1, 3) or (m, n + 1, 3). URDF gives no link its length: the

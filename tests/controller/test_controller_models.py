@@ -115,6 +115,46 @@ def test_fast_terms_match_array_methods():
         assert terms == pytest.approx(expected, rel=1e-14, abs=1e-12)
 
 
+def assert_relative(actual, expected, rtol=1e-12):
+    """Equal to rtol relative to the largest entry of expected (entries near zero have no digits)."""
+    np.testing.assert_allclose(actual, expected, rtol=rtol, atol=rtol * np.abs(expected).max())
+
+
+@needs_pinocchio
+@pytest.mark.parametrize("path", [PAPER_URDF, SIX_JOINT_URDF], ids=["two_link_urdf", "six_joint_urdf"])
+def test_dynamics_terms_are_pinocchios_separate_functions(path):
+    """The one-pass dynamics_terms against crba, nonLinearEffects, computeCoriolisMatrix (C + C^T)
+    and the RNEA derivatives, each on a Data of its own, and solve_inertia against a dense solve."""
+    import pinocchio as pin
+
+    model = urdf_model(path)
+    reference, data = model.pinocchio_model, model.pinocchio_model.createData()
+    zero = np.zeros(model.n_joints)
+    for q, qdot, qddot in random_states(model.n_joints, 100, seed=13):
+        inertia, h, m_rate, h_rate = (np.array(x) for x in model.dynamics_terms(q, qdot, qddot))
+        expected_inertia = np.triu(pin.crba(reference, data, q))
+        expected_inertia += np.triu(expected_inertia, 1).T
+        coriolis = pin.computeCoriolisMatrix(reference, data, q, qdot)
+        dh_dq, dh_dqdot, _ = pin.computeRNEADerivatives(reference, data, q, qdot, zero)
+        assert_relative(inertia, expected_inertia)
+        assert_relative(h, pin.nonLinearEffects(reference, data, q, qdot))
+        assert_relative(m_rate, coriolis + coriolis.T)
+        assert_relative(h_rate, dh_dq @ qdot + dh_dqdot @ qddot)
+        rhs = qddot * 3.0
+        assert_relative(model.solve_inertia(rhs), np.linalg.solve(expected_inertia, rhs))
+
+
+@needs_pinocchio
+def test_solve_inertia_keeps_the_last_dynamics_terms_state():
+    """The factors solve_inertia uses survive the other methods' passes (they write data.M)."""
+    model = urdf_model(SIX_JOINT_URDF)
+    (q, qdot, qddot), (q_other, qdot_other, qddot_other) = random_states(6, 2, seed=5)
+    inertia = model.dynamics_terms(q, qdot, qddot)[0].copy()
+    model.M(q_other), model.h(q_other, qdot_other), model.M_dot(q_other, qdot_other)
+    model.h_dot(q_other, qdot_other, qddot_other), model.G(q_other)
+    assert_relative(model.solve_inertia(qddot), np.linalg.solve(inertia, qddot))
+
+
 @needs_pinocchio
 def test_rotor_inertias_read_from_transmissions():
     from controller.urdf_model import reflected_rotor_inertias

@@ -208,6 +208,39 @@ def test_float_terms_of_six_joints_give_the_generic_law():
     np.testing.assert_allclose(offered, generic, rtol=1e-9, atol=1e-9)
 
 
+class WithDynamicsTerms(ProtocolOnly):
+    """A model offering controller.model.DynamicsTerms through the URDF model's (calls counted)."""
+
+    def __init__(self, model):
+        super().__init__(model)
+        self.calls = 0
+
+    def dynamics_terms(self, q, qdot, qddot):
+        self.calls += 1
+        return self._model.dynamics_terms(q, qdot, qddot)
+
+    def solve_inertia(self, rhs):
+        return self._model.solve_inertia(rhs)
+
+
+def test_dynamics_terms_of_six_joints_give_the_plain_law():
+    """The generic path from the model's one call against the plain transcription (its four methods)
+    and against the generic path on the four methods."""
+    pytest.importorskip("pinocchio", reason="pinocchio not importable: pip install sofntsm-hil[urdf]")
+    from controller.urdf_model import UrdfModel
+
+    urdf = UrdfModel(PAPER_URDF.with_name("six_joint_arm.urdf"))
+    options = SofntsmOptions(k1=(3.0,) * 6, k2=(3.0,) * 6, alpha=(5.0,) * 6, beta=(50.0,) * 6,
+                             torque_limit=(60.0,) * 6)
+    model = WithDynamicsTerms(urdf)
+    offered = swing_torques(Sofntsm(model, Swing(6), options, DT), 6)
+    assert model.calls > 0
+    plain = swing_torques(PlainSofntsm(urdf, Swing(6), options, DT), 6)
+    separate = swing_torques(Sofntsm(ProtocolOnly(urdf), Swing(6), options, DT), 6)
+    np.testing.assert_allclose(offered, plain, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(offered, separate, rtol=1e-10, atol=1e-10)
+
+
 def test_urdf_model_drives_the_same_law():
     pytest.importorskip("pinocchio", reason="pinocchio not importable: pip install sofntsm-hil[urdf]")
     from controller.urdf_model import UrdfModel
