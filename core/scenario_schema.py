@@ -22,7 +22,7 @@ def text(description: str) -> Any:
 
 MASS_KG = bounded(float, 1e-6, 1e6, "kg", "a link's mass")
 LENGTH_M = bounded(float, 1e-6, 1e6, "m", "a link's length")
-INERTIA_KG_M2 = bounded(float, 0.0, 1e6, "kg m^2", "a link's moment of inertia about its centre of mass")
+INERTIA_KG_M2 = bounded(float, 0.0, 1e6, "kg m^2", "a joint's rotor inertia, felt by that joint only (the links are point masses)")
 # A controller option given as a number (a gain, a rate, an initial estimate, a torque limit in N m)
 # is finite and at most OPTION_FLOAT_LIMIT in magnitude (a gain of 1e6 on an error of a radian is
 # already a megatorque), an integer one (p, q) at most OPTION_INT_LIMIT; controller/validation checks
