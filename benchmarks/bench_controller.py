@@ -34,6 +34,7 @@ from controller.two_link import TwoLinkArm  # noqa: E402
 DT = 1e-3
 STEPS_PER_REPETITION = 100
 TARGET_N2_US = 8.0  # issue 16
+TARGET_N6_US = 30.0  # issue 13
 
 
 class ProtocolOnly:
@@ -143,6 +144,8 @@ def bench_six_joints(repetitions: int) -> None:
     candidates = {
         "Sofntsm, UrdfModel (Pinocchio)": Sofntsm(model, reference, options, DT),
         "baseline: plain numpy transcription": PlainSofntsm(model, reference, options, DT),
+        # The URDF model without its one-call dynamics_terms: the generic path on the four methods.
+        "Sofntsm, generic path on M, h, M_dot, h_dot": Sofntsm(ProtocolOnly(model), reference, options, DT),
     }
     states = measured_states(6, STEPS_PER_REPETITION)
     check_same_torques(candidates, states)
@@ -158,7 +161,18 @@ def bench_six_joints(repetitions: int) -> None:
             model.M(q), model.h(q, qdot), model.M_dot(q, qdot), model.h_dot(q, qdot, qddot)
         model_only.append((time.perf_counter_ns() - start) / STEPS_PER_REPETITION / 1e3)
     samples["(model terms alone: M, h, M_dot, h_dot)"] = model_only
-    report("n = 6, six_joint_arm.urdf through Pinocchio", samples)
+    one_call = []
+    for _ in range(repetitions):
+        start = time.perf_counter_ns()
+        for _ in range(STEPS_PER_REPETITION):
+            model.dynamics_terms(q, qdot, qddot)
+        one_call.append((time.perf_counter_ns() - start) / STEPS_PER_REPETITION / 1e3)
+    samples["(model terms in one call: dynamics_terms)"] = one_call
+    medians = report("n = 6, six_joint_arm.urdf through Pinocchio", samples)
+    step, baseline = medians["Sofntsm, UrdfModel (Pinocchio)"], medians["baseline: plain numpy transcription"]
+    verdict = "met" if step <= TARGET_N6_US else "MISSED"
+    print(f"  target: median <= {TARGET_N6_US:.0f} us: {verdict} ({step:.2f} us); "
+          f"step / baseline = {step / baseline:.3f}")
 
 
 def main() -> None:
