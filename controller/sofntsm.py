@@ -256,7 +256,7 @@ def _torque_rate(
     """h0' + M0' M0^-1 (tau - h0) + M0 w from DynamicsTerms' (M0, h0, M0', h0') and its solve."""
     inertia, h, inertia_rate, h_rate = terms
     qddot_nominal = solve_inertia(np.subtract(tau, h))
-    return (h_rate + inertia_rate @ qddot_nominal + inertia @ w).tolist()
+    return (h_rate + inertia_rate.dot(qddot_nominal) + inertia.dot(w)).tolist()  # .dot: less overhead than @
 
 
 def _torque_rate_from_terms(terms: tuple[float, ...], tau: list[float], w: list[float]) -> list[float]:
