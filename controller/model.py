@@ -58,7 +58,6 @@ class FloatTerms(Protocol):
         ...
 
 
-
 class DynamicsTerms(Protocol):
     """An optional capability of a RobotModel: M, h, dM/dt and dh/dt at one state from one call, and
     solves with that M, for a model whose terms share their work (one Pinocchio pass gives all four,

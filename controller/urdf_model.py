@@ -126,7 +126,8 @@ class UrdfModel:
         self._pin.cholesky.decompose(self._model, self._data)
         inertia_rate = dh_dqdot + dh_dqdot.T
         inertia_rate *= 0.5
-        return inertia, self._data.tau, inertia_rate, dh_dq.dot(qdot) + dh_dqdot.dot(qddot)  # .dot: less overhead than @
+        h_rate = dh_dq.dot(qdot) + dh_dqdot.dot(qddot)  # .dot: less call overhead than @
+        return inertia, self._data.tau, inertia_rate, h_rate
 
     def solve_inertia(self, rhs: np.ndarray) -> np.ndarray:
         """M^-1 rhs with the M of the last dynamics_terms call, by Pinocchio's Cholesky factors of
