@@ -27,6 +27,7 @@ _channels: dict[object, list["LockstepBus"]] = {}
 _channels_lock = threading.Lock()
 _Message = can.Message
 _new_message = object.__new__
+_time = time.time
 
 
 def _received_copy(msg: can.Message, data, timestamp: float, channel) -> can.Message:
@@ -49,7 +50,8 @@ class LockstepBus(can.BusABC):
         self._queue: queue.SimpleQueue[can.Message] = queue.SimpleQueue()
         self._receiver: Callable[[can.Message], None] | None = None
         self._receiver_lock: threading.Lock | None = None
-        # (the peers that queue, (receiver, lock) of those that handle): None until the next send
+        # ((queue's put, channel) of the peers that queue, (receiver, lock) of those that handle): None
+        # until the next send
         self._route: tuple[tuple, tuple] | None = None
         with _channels_lock:
             self._peers = _channels.setdefault(channel, [])
@@ -101,7 +103,7 @@ class LockstepBus(can.BusABC):
     def _make_route(self) -> tuple[tuple, tuple]:
         with _channels_lock:
             others = [peer for peer in self._peers if peer is not self]
-            route = (tuple(peer for peer in others if peer._receiver is None),
+            route = (tuple((peer._queue.put, peer.channel) for peer in others if peer._receiver is None),
                      tuple((peer._receiver, peer._receiver_lock) for peer in others if peer._receiver is not None))
             self._route = route
         return route
@@ -109,14 +111,14 @@ class LockstepBus(can.BusABC):
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         if self._is_shutdown:
             raise can.CanOperationError(f"{self.channel_info} is shut down")
-        now = time.time()
+        now = _time()
         queued, receivers = self._route or self._make_route()
         if queued:  # queued first: a listener sees the frame before the answers to it
             data = msg.data
             if data.__class__ is bytearray:  # the sender may change its bytearray after send
                 data = bytearray(data)
-            for peer in queued:
-                peer._queue.put(_received_copy(msg, data, now, peer.channel))
+            for put, channel in queued:
+                put(_received_copy(msg, data, now, channel))
         for receiver, lock in receivers:
             msg.timestamp = now
             with lock:

@@ -14,26 +14,39 @@ _FRAME_BITS = [frame_bits(n) for n in range(9)]
 
 
 class BusTraffic:
-    """Frames and worst-case bits on the wire as one side saw them (sent and received)."""
+    """Frames and worst-case bits on the wire as one side saw them (sent and received), counted by
+    data length (classic frames, 0..8 bytes): a hot path adds one to a list slot, the totals are
+    summed when read."""
 
     def __init__(self) -> None:
-        self.frames = self.bits = 0
-        self.received = 0  # of the frames, those received (own echoes included)
+        self.sent_by_length = [0] * len(_FRAME_BITS)
+        self.received_by_length = [0] * len(_FRAME_BITS)  # own echoes included
+        self.echoes_by_length = [0] * len(_FRAME_BITS)  # of those received, this side's own coming back
 
     def count(self, dlc: int) -> None:
         """A frame sent."""
-        self.frames += 1
-        self.bits += _FRAME_BITS[dlc]
+        self.sent_by_length[dlc] += 1
 
     def count_received(self, dlc: int) -> None:
-        self.frames += 1
-        self.bits += _FRAME_BITS[dlc]
-        self.received += 1
+        self.received_by_length[dlc] += 1
 
     def uncount(self, dlc: int) -> None:
         """A frame counted on receipt that was this side's own coming back: not traffic twice."""
-        self.frames -= 1
-        self.bits -= _FRAME_BITS[dlc]
+        self.echoes_by_length[dlc] += 1
+
+    @property
+    def received(self) -> int:
+        """Frames received (own echoes included)."""
+        return sum(self.received_by_length)
+
+    @property
+    def frames(self) -> int:
+        return sum(self.sent_by_length) + self.received - sum(self.echoes_by_length)
+
+    @property
+    def bits(self) -> int:
+        return sum((s + r - e) * b for s, r, e, b in zip(self.sent_by_length, self.received_by_length,
+                                                        self.echoes_by_length, _FRAME_BITS))
 
 
 def bus_report(bus_name: str, mode: str, actuation: str, periods: int, period_s: float, load: CycleLoad,

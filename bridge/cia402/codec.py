@@ -65,9 +65,12 @@ class Cia402Codec:
 
     # --- drive -> master ----------------------------------------------------------------------
     def state_to_wire(self, q, qdot) -> tuple[list[int], list[int]]:
-        """(0x6064 counts, 0x606C units) per joint, within INTEGER32."""
-        counts = [_to_int(x * s, INT32_MIN, INT32_MAX) for x, s in zip(_floats(q), self._position_scale)]
-        units = [_to_int(x * s, INT32_MIN, INT32_MAX) for x, s in zip(_floats(qdot), self._velocity_scale)]
+        """(0x6064 counts, 0x606C units) per joint, within INTEGER32 (_to_int inlined: once per SYNC)."""
+        high, low = INT32_MAX, INT32_MIN
+        counts = [high if (v := x * s) >= high else low if v <= low else round(v)
+                  for x, s in zip(_floats(q), self._position_scale)]
+        units = [high if (v := x * s) >= high else low if v <= low else round(v)
+                 for x, s in zip(_floats(qdot), self._velocity_scale)]
         return counts, units
 
     def state_from_wire(self, counts, units) -> tuple[np.ndarray, np.ndarray]:
@@ -84,11 +87,24 @@ class Cia402Codec:
         """0x6071 per mille per joint (within INTEGER16) from finite joint torques (N m)."""
         return [_to_int(x * s, INT16_MIN, INT16_MAX) for x, s in zip(_floats(tau_nm), self._torque_scale)]
 
+    def command_to_wire(self, tau_nm: list[float]) -> tuple[list[int], bool]:
+        """limit_torque(torque_to_wire(tau_nm)) in one pass, the master's per-period encoding: (0x6071 per
+        mille per joint, whether any was clamped to max torque). tau_nm: finite floats, a list."""
+        wire, clamped = [], False
+        for x, s, m in zip(tau_nm, self._torque_scale, self._max_permille):
+            w = INT16_MAX if (v := x * s) >= INT16_MAX else INT16_MIN if v <= INT16_MIN else round(v)
+            if w > m:
+                w, clamped = m, True
+            elif w < -m:
+                w, clamped = -m, True
+            wire.append(w)
+        return wire, clamped
+
     def limit_torque(self, permille) -> tuple[list[int], list[bool]]:
         """The drive's clamp to max torque 0x6072: (limited per mille, which joints were clamped)."""
         limited = [min(max(int(w), -m), m) for w, m in zip(permille, self._max_permille)]
         return limited, [a != int(b) for a, b in zip(limited, permille)]
 
     def torque_from_wire(self, permille) -> np.ndarray:
-        """Joint torques (N m) from per mille."""
-        return np.array([int(w) / s for w, s in zip(permille, self._torque_scale)])
+        """Joint torques (N m) from per mille (integers)."""
+        return np.array([w / s for w, s in zip(permille, self._torque_scale)])

@@ -72,7 +72,7 @@ class CyclicExchange:
         """What came since the last period's TPDOs were all in, then this period's SYNC."""
         recv = self.bus.recv
         while (msg := recv(0.0)) is not None:
-            self.traffic.count_received(msg.dlc)
+            self.traffic.received_by_length[msg.dlc] += 1
             entry = self._tpdo_table.get(msg.arbitration_id)
             if entry is None or is_unsupported(msg):
                 self._other(msg)
@@ -88,8 +88,9 @@ class CyclicExchange:
         On the synchronous bus they are queued by the time the SYNC's send returns: the clock is read
         once, and again only when the queue runs empty."""
         pending = set(self._expected)
-        deadline = time.monotonic() + self.config.timing.tpdo_timeout_ms / 1e3
-        recv, table, values, count = self.bus.recv, self._tpdo_table, self._last_values, self.traffic.count_received
+        deadline = time.monotonic() + self._tpdo_timeout_s
+        recv, layouts, values = self.bus.recv, self._tpdo_unpack, self._last_values
+        received = self.traffic.received_by_length
         while pending:
             msg = recv(0.0)
             if msg is None:
@@ -100,24 +101,24 @@ class CyclicExchange:
                         timeout_ms = self.config.timing.tpdo_timeout_ms
                         raise SafeStop(self._missing_text(pending, f"within {timeout_ms:g} ms of SYNC"))
                     continue
-            count(msg.dlc)
+            received[msg.dlc] += 1  # the frame counted once, whatever comes of it
             cob = msg.arbitration_id
-            entry = table.get(cob)
-            if entry is None or msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd:
+            layout = layouts.get(cob)
+            if layout is None or msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd:
                 self._other(msg)
                 self._check_heartbeats(self._t())  # heartbeats keep coming while TPDOs may not
                 continue
-            layout = entry[1]
-            if msg.dlc != layout.length:
+            length, unpack = layout
+            if msg.dlc != length:
                 self.wire.wrong_length += 1
                 continue
-            if cob not in pending:
+            try:
+                pending.remove(cob)
+            except KeyError:
                 self._extra_tpdo(cob, "twice in one period")
-            values[cob] = layout.unpack(msg.data)
-            pending.discard(cob)
-            if not pending:
-                self.times.tpdos_in.append(msg.timestamp)
-        self.frames_handled["tpdo"] += len(self._expected)
+            values[cob] = unpack(msg.data)
+        self.times.tpdos_in.append(msg.timestamp)  # of the TPDO that completed the period
+        self.frames_handled["tpdo"] += self._n_tpdos
 
     def _collect_realtime(self) -> None:
         """Serve the newest SYNC period whose TPDOs are all in; periods left behind count as missed.

@@ -19,18 +19,27 @@ import can
 from bridge.cia402 import profile as cia402
 from plant_fmu.plant import PlantError
 
+_ENABLED = cia402.State.OPERATION_ENABLED  # torque_enabled
+_ENABLE_MASK, _ENABLE_PATTERN = cia402.ENABLE_MASK, cia402.ENABLE_PATTERN  # is_enable_operation
+_CST_STATUSWORD, _SW_INTERNAL_LIMIT = cia402.CST_STATUSWORD, cia402.SW_INTERNAL_LIMIT
+
 
 class DriveCycle:
     def _on_rpdo(self, jt, msg: can.Message) -> None:
-        if msg.dlc != jt.rpdo.length:
+        rpdo = jt.rpdo
+        if msg.dlc != rpdo.length:
             self.report.wire.wrong_length += 1
             return
         self.report.rpdos_taken += 1
-        values = jt.rpdo.unpack(msg.data)
-        self._apply_controlword(jt, values[jt.rpdo_controlword])
+        values = rpdo.unpack(msg.data)
+        cw, machine = values[jt.rpdo_controlword], jt.machine
+        if machine.state is _ENABLED and cw & _ENABLE_MASK == _ENABLE_PATTERN:
+            machine.on_controlword(cw)  # the cyclic case of _apply_controlword: no transition
+        else:
+            self._apply_controlword(jt, cw)
         jt.rpdo_seen = True
         jt.last_rpdo = self._last_sync if self.mode == "lockstep" else time.monotonic()
-        if not jt.machine.torque_enabled:
+        if machine.state is not _ENABLED:  # not torque_enabled
             self._zero(jt)
             return
         target, limit = values[jt.rpdo_target], self._max_torque[jt.index]
@@ -53,12 +62,13 @@ class DriveCycle:
             return
         self.report.syncs += 1
         joints = self.joints
-        self._k += 1  # this SYNC's index: it samples t_k; the step before ends there
-        if self._k > 0:
+        k = self._k = self._k + 1  # this SYNC's index: it samples t_k; the step before ends there
+        if k > 0:
             limit = self.config.timing.rpdo_missing_periods
+            lockstep = self.mode == "lockstep"
             for jt in joints:  # RPDO watchdog: one per period while enabled
-                if jt.enabled_at_sync and jt.machine.torque_enabled:
-                    if self.mode == "lockstep":  # periods are SYNCs
+                if jt.enabled_at_sync and jt.machine.state is _ENABLED:
+                    if lockstep:  # periods are SYNCs
                         jt.rpdo_missed = 0 if jt.rpdo_seen else jt.rpdo_missed + 1
                     else:  # periods of wall clock (> 0 while enabled): SYNCs may come in bursts after a stall
                         jt.rpdo_missed = int((self._last_sync - jt.last_rpdo) / self._dt)
@@ -69,7 +79,7 @@ class DriveCycle:
                 self._advance()
         changed = False
         for jt in joints:
-            enabled = jt.machine.torque_enabled
+            enabled = jt.machine.state is _ENABLED  # torque_enabled
             if enabled != jt.enabled_at_sync:
                 changed = True
                 if enabled:
@@ -84,13 +94,12 @@ class DriveCycle:
         pending, applied = self._pending, self._applied
         for jt in self.joints:
             j = jt.index
-            commanded = jt.target if jt.machine.torque_enabled else 0
-            if jt.immediate:
-                applied[j] = commanded
-            else:
-                applied[j], pending[j] = pending[j], commanded
-            if not jt.machine.torque_enabled:
+            if jt.machine.state is not _ENABLED:  # no torque, none pending
                 applied[j] = pending[j] = 0
+            elif jt.immediate:
+                applied[j] = jt.target
+            else:
+                applied[j], pending[j] = pending[j], jt.target
         try:
             self._state = self.plant.step(self._t_at(self._k - 1), self._dt, self.codec.torque_from_wire(applied))
         except PlantError as error:
@@ -102,17 +111,19 @@ class DriveCycle:
         state = self._state
         q, qdot = self.measurement(self._t_at(self._k), state.q, state.qdot)
         counts, units = self._wire_state = self.codec.state_to_wire(q, qdot)
-        send = self.bus.send
+        send, applied, report = self.bus.send, self._applied, self.report
         for jt in self.joints:
             if not jt.operational:  # CiA 301: no PDOs outside OPERATIONAL
                 continue
             j = jt.index
-            data = (counts[j], units[j], self._statusword(jt), self._applied[j])
+            # the process data; the statusword as _statusword(jt) gives it
+            statusword = _CST_STATUSWORD[jt.machine.state]
+            data = (counts[j], units[j], statusword | _SW_INTERNAL_LIMIT if jt.limited else statusword, applied[j])
             for pack, values, msg, sent in jt.tpdos:
-                msg.data = pack(*values(data))  # bytes: `virtual` deep-copies a bytearray slowly
-                sent.append(msg.data)  # before the send: an echo cannot come back sooner
+                msg.data = payload = pack(*values(data))  # bytes: `virtual` deep-copies a bytearray slowly
+                sent.append(payload)  # before the send: an echo cannot come back sooner
                 send(msg)
-            self.report.tpdos_sent += len(jt.tpdos)
+            report.tpdos_sent += len(jt.tpdos)
 
     def _statusword(self, jt) -> int:
         return jt.machine.statusword(jt.limited, follows_target=True)  # this drive runs CST only

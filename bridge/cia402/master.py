@@ -194,8 +194,8 @@ class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
 
     def _build_tables(self) -> None:
         """The hot path's layouts, from the PDO maps canopen configured."""
-        self._tpdo_table = {}  # cob_id -> (joint, layout, which)
-        self._pick = []  # per joint: (cob of position/velocity, index), ... for the 4 values
+        self._tpdo_table = {}  # cob_id -> (joint, layout)
+        self._pick_state = []  # per joint, flat: (cob, index in its TPDO) of position, velocity, statusword
         for j, node in enumerate(self.nodes):
             where = {}
             for number in cia402.TPDO_LAYOUT:
@@ -203,10 +203,14 @@ class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
                 self._tpdo_table[layout.cob_id] = (j, layout)
                 for index, _ in layout.objects:
                     where[index] = (layout.cob_id, layout.position(index))
-            self._pick.append(tuple(where[i] for i in (cia402.POSITION_ACTUAL, cia402.VELOCITY_ACTUAL,
-                                                       cia402.STATUSWORD, cia402.TORQUE_ACTUAL)))
+            self._pick_state.append(sum((where[i] for i in (cia402.POSITION_ACTUAL, cia402.VELOCITY_ACTUAL,
+                                                            cia402.STATUSWORD)), ()))
+        # the lockstep hot path's: cob_id -> (length, unpack)
+        self._tpdo_unpack = {cob: (layout.length, layout.unpack) for cob, (_, layout) in self._tpdo_table.items()}
+        self._n_tpdos = len(self._tpdo_table)
+        self._tpdo_timeout_s = self.config.timing.tpdo_timeout_ms / 1e3
         self._rpdo_layouts = []
-        self._rpdo_frames = []  # per joint: (pack, the values with the controlword set, where the torque goes, frame)
+        self._rpdo_frames = []  # per joint: (pack, the values with the controlword set, where the torque goes, frame)...
         for j, node in enumerate(self.nodes):
             layout = PdoLayout(node.rpdo[1])
             cw_at, tau_at = layout.position(cia402.CONTROLWORD), layout.position(cia402.TARGET_TORQUE)
@@ -223,6 +227,8 @@ class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
         self._node_ids = {node.id for node in self.nodes}
         self._expected = frozenset(self._tpdo_table)
         self._unechoed = {cob: deque(maxlen=ECHOES_KEPT) for cob in self._own_ids}  # data of the last frames sent
+        # ...and the data of its last frames sent (write()'s tables, looked up once)
+        self._rpdo_frames = [(*frame, self._unechoed[frame[3].arbitration_id]) for frame in self._rpdo_frames]
         self._answered = dict.fromkeys(self._expected, 0)  # real time: TPDOs per cob_id since the first SYNC
         self._rpdo_lengths = {layout.cob_id: layout.length for layout, _, _ in self._rpdo_layouts}
         # what this master takes (its own ids too: what comes on them is an echo or forged)
@@ -241,7 +247,7 @@ class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
             self._collect_lockstep()
         else:
             self._collect_realtime()
-        t = self._t()
+        t = self._t0 + self._k * self.period_s  # _t()
         self._check_drives(t)
         q, qdot = self.codec.state_from_wire(self._counts, self._units)
         return JointSample(t, q, qdot)
@@ -252,13 +258,19 @@ class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
             check_torque(np.asarray(values), self._t())  # raises: a non-finite torque never reaches the wire
         # the master's own clamp to max torque 0x6072 as it configured it (the scenario's limit within
         # the drive file's): no target over the limit goes on the wire, whatever a drive would do with it
-        wire, clamped = self.codec.limit_torque(self.codec.torque_to_wire(values))
-        if True in clamped:
+        wire, clamped = self.codec.command_to_wire(values)
+        if clamped:
             self.clamped_commands += 1
-        for (pack, values, tau_at, msg), target in zip(self._rpdo_frames, wire):
-            values[tau_at] = target  # the rest as built: controlword "enable operation"
-            msg.data = pack(*values)  # bytes: the virtual bus deep-copies bytearrays slowly
-            self._send(msg)
+        send, sent = self.bus.send, self.traffic.sent_by_length
+        try:
+            for (pack, fields, tau_at, msg, unechoed), target in zip(self._rpdo_frames, wire):
+                fields[tau_at] = target  # the rest as built: controlword "enable operation"
+                msg.data = data = pack(*fields)  # bytes: the virtual bus deep-copies bytearrays slowly
+                send(msg)  # _send, its tables looked up once
+                sent[msg.dlc] += 1
+                unechoed.append(data)
+        except can.CanError as error:
+            self._send_failed(error)
         self.times.rpdos_out.append(time.time())
         # what the drives apply from these targets (bridge.cia402.drive): over this period, or from the next SYNC on
         commanded = self.codec.torque_from_wire(wire)
@@ -278,9 +290,12 @@ class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
         try:
             self.bus.send(msg)
         except can.CanError as error:
-            raise SafeStop(f"t = {self._t():.6f} s: cannot send on {self.bus_name}: {error}") from None
-        self.traffic.count(msg.dlc)
+            self._send_failed(error)
+        self.traffic.sent_by_length[msg.dlc] += 1
         self._unechoed[msg.arbitration_id].append(msg.data)
+
+    def _send_failed(self, error: can.CanError):
+        raise SafeStop(f"t = {self._t():.6f} s: cannot send on {self.bus_name}: {error}") from None
 
     # --- safe state and the end ------------------------------------------------------------------
     def _send_safe_rpdos(self) -> None:

@@ -39,9 +39,13 @@ class Plausibility:
         """None if every joint's values of period k are plausible, else (joint, what is wrong). Keeps
         a copy of the values as the previous period's only when they pass."""
         previous = self._previous
-        n = k - previous[0] if previous is not None else 0
-        for j, (low, high, speed, per_unit, margin) in enumerate(self._limits):
-            c, u = counts[j], units[j]
+        if previous is None:  # the first period: no step to check
+            k0, counts0, units0, n = k, counts, units, 0
+        else:
+            k0, counts0, units0 = previous
+            n = k - k0
+        for j, ((low, high, speed, per_unit, margin), c, u, c0, u0) in enumerate(
+                zip(self._limits, counts, units, counts0, units0)):
             if not low <= c <= high:
                 return j, self._text_position(j, c)
             if abs(u) > speed:
@@ -49,10 +53,10 @@ class Plausibility:
                 return j, (f"velocity actual {u} units = {u / (joint.direction * joint.velocity_units_per_rad_s):.6g} "
                            f"rad/s is beyond +-max_velocity_rad_s = {joint.max_velocity_rad_s:g} rad/s")
             if n > 0:
-                off = abs(c - previous[1][j] - n * per_unit * 0.5 * (u + previous[2][j]))
+                off = abs(c - c0 - n * per_unit * 0.5 * (u + u0))
                 if off > n * margin:
                     joint = self._joints[j]
-                    return j, (f"position actual jumped from {previous[1][j]} to {c} counts in {n} period(s), "
+                    return j, (f"position actual jumped from {c0} to {c} counts in {n} period(s), "
                                f"{off / joint.counts_per_rad:.6g} rad off what its velocity gives "
                                f"(position_jump_margin_rad = {joint.position_jump_margin_rad:g} per period)")
         self._previous = (k, list(counts), list(units))

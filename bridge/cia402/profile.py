@@ -107,7 +107,7 @@ _POWERED = (State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.OPERATION_ENABLED
 _AUTOMATIC_FROM = ("START", "NOT READY TO SWITCH ON", "FAULT REACTION ACTIVE")
 _NEXT = {(_state(old), command): _state(new) for (old, new), command in State402.TRANSITIONTABLE.items()
          if old not in _AUTOMATIC_FROM}
-_OPERATION_ENABLED_MASK, _OPERATION_ENABLED_PATTERN = State402.SW_MASK["OPERATION ENABLED"]
+OPERATION_ENABLED_MASK, OPERATION_ENABLED_PATTERN = State402.SW_MASK["OPERATION ENABLED"]
 
 
 def state_from_statusword(statusword: int) -> State:
@@ -125,12 +125,12 @@ def command_of(cw: int) -> int | None:
     return None
 
 
-_ENABLE_MASK, _ENABLE_PATTERN, _ = _COMMANDS[2]
+ENABLE_MASK, ENABLE_PATTERN, _ = _COMMANDS[2]  # the hot paths inline is_enable_operation with these
 
 
 def is_enable_operation(cw: int) -> bool:
     """The hot path's check, once per RPDO (command_of tells the other commands)."""
-    return cw & _ENABLE_MASK == _ENABLE_PATTERN
+    return cw & ENABLE_MASK == ENABLE_PATTERN
 
 
 class DriveStateMachine:
@@ -153,9 +153,12 @@ class DriveStateMachine:
         self.fault_code = code
 
     def on_controlword(self, cw: int) -> None:
+        state = self.state
+        if state is _OPERATION_ENABLED and cw & ENABLE_MASK == ENABLE_PATTERN:
+            self._last_controlword = cw  # the cyclic case, once per RPDO: no transition
+            return
         rising_reset = cw & CW_FAULT_RESET and not self._last_controlword & CW_FAULT_RESET
         self._last_controlword = cw
-        state = self.state
         if state is State.FAULT:
             if rising_reset:
                 self.state, self.fault_code = _NEXT[(State.FAULT, CW_FAULT_RESET)], 0
@@ -172,16 +175,18 @@ class DriveStateMachine:
 
     def statusword(self, internal_limit: bool = False, follows_target: bool = False) -> int:
         """follows_target: the drive runs CST, which in OPERATION ENABLED takes the target torque (bit 12)."""
-        word = _STATUSWORD[self.state]
-        if follows_target and self.state is State.OPERATION_ENABLED:
-            word |= SW_FOLLOWS_TARGET
+        word = (CST_STATUSWORD if follows_target else _STATUSWORD)[self.state]
         return word | SW_INTERNAL_LIMIT if internal_limit else word
 
 
+_OPERATION_ENABLED = State.OPERATION_ENABLED
 _STATUSWORD = {state: pattern | SW_REMOTE | (SW_VOLTAGE_ENABLED if state in _POWERED else 0)
                for state, (_, pattern) in _PATTERNS.items()}
+# a CST drive's statusword by state (internal limit bit 11 apart): the per-SYNC table of statusword()
+CST_STATUSWORD = {state: word | SW_FOLLOWS_TARGET if state is State.OPERATION_ENABLED else word
+                  for state, word in _STATUSWORD.items()}
 
 
 def is_operation_enabled(statusword: int) -> bool:
     """The hot path's check (state_from_statusword tells the state when it is not)."""
-    return statusword & _OPERATION_ENABLED_MASK == _OPERATION_ENABLED_PATTERN
+    return statusword & OPERATION_ENABLED_MASK == OPERATION_ENABLED_PATTERN

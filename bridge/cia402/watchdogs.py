@@ -12,32 +12,29 @@ import time
 import canopen
 
 from bridge.cia402 import profile as cia402
-from bridge.cia402.profile import is_operation_enabled, state_from_statusword
+from bridge.cia402.profile import state_from_statusword
 from core.hardware import SafeStop
 
 _EMCY_TEXT = {cia402.EMCY_RPDO_TIMEOUT: "RPDO timeout", cia402.EMCY_COMMUNICATION: "SYNC lost",
               0x6100: "internal software (plant FMU failed)"}
 _NMT_OPERATIONAL = 5
+_SW_INTERNAL_LIMIT = cia402.SW_INTERNAL_LIMIT
+_ENABLED_MASK, _ENABLED_PATTERN = cia402.OPERATION_ENABLED_MASK, cia402.OPERATION_ENABLED_PATTERN
 
 
 class Watchdogs:
     def _check_drives(self, t: float) -> None:
         values = self._last_values
+        counts, units, statuswords = self._counts, self._units, self._statusword
         limited = False
-        for j, (pos, vel, sw, ta) in enumerate(self._pick):
-            self._counts[j] = values[pos[0]][pos[1]]
-            self._units[j] = values[vel[0]][vel[1]]
-            statusword = self._statusword[j] = values[sw[0]][sw[1]]
-            if statusword & cia402.SW_INTERNAL_LIMIT:
+        for j, (pc, pi, vc, vi, sc, si) in enumerate(self._pick_state):
+            counts[j] = values[pc][pi]
+            units[j] = values[vc][vi]
+            statusword = statuswords[j] = values[sc][si]
+            if statusword & _SW_INTERNAL_LIMIT:
                 limited = True
-            if is_operation_enabled(statusword):
-                continue
-            if statusword & cia402.SW_FAULT:
-                raise SafeStop(f"t = {t:.6f} s: {self._who(j)} reports a fault (statusword 0x{statusword:04X})"
-                               f"{self._emcy_text(j)}")
-            state = state_from_statusword(statusword)
-            raise SafeStop(f"t = {t:.6f} s: {self._who(j)} left operation enabled: it is in {state.value!r} "
-                           f"(statusword 0x{statusword:04X})")
+            if statusword & _ENABLED_MASK != _ENABLED_PATTERN:  # not is_operation_enabled(statusword)
+                self._not_enabled(t, j, statusword)
         if limited:
             self.clamped_commands += 1
         implausible = self._plausibility.check(self._k, self._counts, self._units)
@@ -47,11 +44,21 @@ class Watchdogs:
             raise SafeStop(f"t = {t:.6f} s: {self._who(j)} TPDOs not plausible: {text} (a forged or corrupted frame?)")
         self._check_heartbeats(t)
 
+    def _not_enabled(self, t: float, j: int, statusword: int):
+        """Raises: joint j's drive is in fault, or out of operation enabled."""
+        if statusword & cia402.SW_FAULT:
+            raise SafeStop(f"t = {t:.6f} s: {self._who(j)} reports a fault (statusword 0x{statusword:04X})"
+                           f"{self._emcy_text(j)}")
+        state = state_from_statusword(statusword)
+        raise SafeStop(f"t = {t:.6f} s: {self._who(j)} left operation enabled: it is in {state.value!r} "
+                       f"(statusword 0x{statusword:04X})")
+
     def _check_heartbeats(self, t: float) -> None:
-        now, timeout = time.time(), self.config.timing.heartbeat_timeout_ms / 1e3
+        now = time.time()
         since = now - self._hb_checked
         if since < 0.002:
             return  # heartbeats come every tens of ms: a check per 2 ms of wall clock is plenty
+        timeout = self.config.timing.heartbeat_timeout_ms / 1e3
         self._hb_checked = now
         if since > self._hb_slack_s:
             # this thread did not run for longer than a live drive's heartbeat may be late (the process
