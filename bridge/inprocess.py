@@ -18,7 +18,7 @@ from bridge.bus import BusSpec, open_bus
 from bridge.canlog import CanLogRecorder
 from bridge.drive_config import DriveConfig, load_drive_config
 from bridge.lockstep import LockstepBus
-from bridge.protocols import BusMaster, VirtualDrives
+from bridge.protocols import BusMaster, VirtualDrives, plant_side_diagnostics
 from bridge.timing import Mode
 from plant_fmu.plant import PlantFmu
 from core.plant_setup import configure_plant
@@ -113,7 +113,7 @@ class InProcessBus:
             self.master: BusMaster = self.protocol.master(
                 self.master_bus, self.config, scenario.period_s, actuation=scenario.actuation, mode=mode,
                 torque_limit_nm=scenario.torque_limit_nm,
-                diagnostics=self.drives.diagnostics if mode == "lockstep" else None, events=self.drives.events,
+                diagnostics=plant_side_diagnostics(self.drives) if mode == "lockstep" else None, events=self.drives.events,
                 bus_name=str(self.spec))
             self.drive_thread = DriveThread(self.drives, self._buses[-1])
             self.drive_thread.start()

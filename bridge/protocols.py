@@ -63,8 +63,36 @@ class PlantSideViews:
     def diagnostics(self) -> dict:
         return self._diagnostics() if self._diagnostics is not None else {}
 
+    @property
+    def diagnostics_layout(self) -> Callable[[], dict] | None:
+        """The run loop's flat-row path (core.loop), where the plant side offers one (diagnostics as
+        plant_side_diagnostics gives them): diagnostics()' names and shapes. None: the loop flattens
+        diagnostics() instead."""
+        return getattr(self._diagnostics, "layout", None)
+
+    @property
+    def diagnostics_row(self) -> Callable[[], list] | None:
+        """diagnostics()' values, flat, in diagnostics_layout()'s order; None where that is None."""
+        return getattr(self._diagnostics, "row", None)
+
     def events(self) -> list:
         return self._events() if self._events is not None else []
+
+
+class _RowDiagnostics:
+    """Virtual drives' diagnostics() as a callable, with their diagnostics_layout() and diagnostics_row()."""
+
+    def __init__(self, drives: VirtualDrives):
+        self._diagnostics, self.layout, self.row = drives.diagnostics, drives.diagnostics_layout, drives.diagnostics_row
+
+    def __call__(self) -> dict:
+        return self._diagnostics()
+
+
+def plant_side_diagnostics(drives: VirtualDrives) -> Callable[[], dict]:
+    """What a master takes as diagnostics from virtual drives in this process: their diagnostics(),
+    with the run loop's flat-row path where they offer it (diagnostics_layout, diagnostics_row)."""
+    return _RowDiagnostics(drives) if hasattr(drives, "diagnostics_row") else drives.diagnostics
 
 
 class VirtualDrives(Protocol):
@@ -87,7 +115,9 @@ class VirtualDrives(Protocol):
         """The time-outs that fire without a frame (e.g. a SYNC gone missing)."""
 
     def diagnostics(self) -> dict:
-        """The plant's true state at the last sampling instant (DirectHardware.diagnostics' keys)."""
+        """The plant's true state at the last sampling instant (DirectHardware.diagnostics' keys).
+        Optional beside it, the run loop's cheaper form: diagnostics_layout() and diagnostics_row(),
+        as DirectHardware has them (plant_side_diagnostics hands them to the master)."""
 
     def events(self) -> list:
         """The plant's events (core.events.Event) since the last call."""

@@ -45,7 +45,7 @@ from bridge.cia402.profile import DriveStateMachine, State
 from bridge.timing import Mode
 from bridge.wire import SentFrames
 from plant_fmu.plant import PlantFmu, PlantState
-from core.hardware import plant_diagnostics, plant_events
+from core.hardware import plant_diagnostics, plant_diagnostics_layout, plant_diagnostics_row, plant_events
 from core.measurement import MeasurementStage
 
 __all__ = ["DriveFault", "DriveReport", "VirtualDrives"]
@@ -269,6 +269,14 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
         if s is None:
             return {}
         return plant_diagnostics(s)
+
+    def diagnostics_layout(self) -> dict:
+        """diagnostics()' names and shapes (the run loop's flat-row path)."""
+        return {} if self._state is None else plant_diagnostics_layout(self._state)
+
+    def diagnostics_row(self) -> list[float]:
+        """diagnostics()' values, flat, in diagnostics_layout()'s order."""
+        return [] if self._state is None else plant_diagnostics_row(self._state)
 
     def events(self) -> list:
         """The plant FMU's events and warnings since the last call (core.events.Event)."""
