@@ -13,6 +13,7 @@ round() is the same round-half-to-even, its float arithmetic the same IEEE doubl
 from __future__ import annotations
 
 import math
+from operator import truediv
 from collections.abc import Sequence
 
 import numpy as np
@@ -30,6 +31,16 @@ def _to_int(value: float, low: int, high: int) -> int:
     if value <= low:
         return low
     return round(value)
+
+
+def _to_int32s(values: list[float], scales: list[float]) -> list[int]:
+    """_to_int(x * scale) within INTEGER32 per value: a loop, not a comprehension (in Python 3.11 a
+    comprehension is a function call of its own, a good part of the cost for a few joints)."""
+    out = []
+    for x, scale in zip(values, scales):
+        v = x * scale
+        out.append(INT32_MAX if v >= INT32_MAX else INT32_MIN if v <= INT32_MIN else round(v))
+    return out
 
 
 def _floats(values) -> list[float]:
@@ -65,18 +76,14 @@ class Cia402Codec:
 
     # --- drive -> master ----------------------------------------------------------------------
     def state_to_wire(self, q, qdot) -> tuple[list[int], list[int]]:
-        """(0x6064 counts, 0x606C units) per joint, within INTEGER32 (_to_int inlined: once per SYNC)."""
-        high, low = INT32_MAX, INT32_MIN
-        counts = [high if (v := x * s) >= high else low if v <= low else round(v)
-                  for x, s in zip(_floats(q), self._position_scale)]
-        units = [high if (v := x * s) >= high else low if v <= low else round(v)
-                 for x, s in zip(_floats(qdot), self._velocity_scale)]
-        return counts, units
+        """(0x6064 counts, 0x606C units) per joint, within INTEGER32."""
+        return _to_int32s(_floats(q), self._position_scale), _to_int32s(_floats(qdot), self._velocity_scale)
 
     def state_from_wire(self, counts, units) -> tuple[np.ndarray, np.ndarray]:
         """(q in rad, qdot in rad/s) from wire integers."""
-        return (np.array([c / s for c, s in zip(counts, self._position_scale)]),
-                np.array([u / s for u, s in zip(units, self._velocity_scale)]))
+        q = np.array(list(map(truediv, counts, self._position_scale)))
+        qdot = np.array(list(map(truediv, units, self._velocity_scale)))
+        return q, qdot
 
     def quantize_state(self, q, qdot) -> tuple[np.ndarray, np.ndarray]:
         """What the master decodes from what the drive encodes."""
@@ -107,4 +114,4 @@ class Cia402Codec:
 
     def torque_from_wire(self, permille) -> np.ndarray:
         """Joint torques (N m) from per mille (integers)."""
-        return np.array([w / s for w, s in zip(permille, self._torque_scale)])
+        return np.array(list(map(truediv, permille, self._torque_scale)))
