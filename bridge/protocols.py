@@ -13,6 +13,7 @@ nothing until a bus is used (the CLI imports this module on every start)."""
 from __future__ import annotations
 
 import importlib
+import time
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Protocol
 
@@ -45,12 +46,31 @@ class BusMaster(Protocol):
     write, applied, diagnostics, events, stop) that also reports its bus traffic."""
 
     times: CycleTimes  # real time: the wall-clock times of each period (bridge.timing)
+    # (the built-in masters derive from CyclicStart and PlantSideViews below: their start() ends in
+    # CyclicStart._begin_cyclic before the cyclic clocks start)
 
     def report(self) -> dict:
         """Bus load, ignored frames and timing of the run so far (formatted by sofntsm.bus_report)."""
 
     def close(self) -> None:
         """stop(), then end the session with the drives."""
+
+
+class CyclicStart:
+    """The step every bus master takes between its start-up and its cyclic exchange, in one place so
+    that no protocol gets its order wrong: _begin_cyclic() before any clock of the exchange is read."""
+
+    mode: str  # "lockstep" | "realtime"
+
+    def _begin_cyclic(self) -> float:
+        """The garbage collector frozen (bridge.timing.freeze_collector; in real time after a full
+        collection, which takes as long as the heap is big: 650-800 ms in a process that ran the
+        whole test suite, time no drive is to answer for; lockstep: no pause), then the time the
+        cyclic exchange starts at (time.monotonic()), for the master's clocks to start from."""
+        from bridge.timing import freeze_collector
+
+        freeze_collector(collect=self.mode == "realtime")
+        return time.monotonic()
 
 
 class PlantSideViews:

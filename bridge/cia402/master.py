@@ -49,9 +49,9 @@ from bridge.cia402.plausibility import Plausibility
 from bridge.cia402.startup import Cia402Startup
 from bridge.cia402.watchdogs import Watchdogs
 from bridge.lockstep import LockstepBus
-from bridge.protocols import DriveSetupError, PlantSideViews
+from bridge.protocols import CyclicStart, DriveSetupError, PlantSideViews
 from bridge.statistics import BusTraffic, bus_report
-from bridge.timing import MODES, CycleTimes, Mode, freeze_collector, period_us, release_collector
+from bridge.timing import MODES, CycleTimes, Mode, period_us, release_collector
 from bridge.wire import WireCounters
 from core.hardware import JointSample, SafeStop, check_torque
 
@@ -65,7 +65,7 @@ def _notifying(bus: can.BusABC, listener: can.Listener) -> Iterator[None]:
         notifier.stop(2.0)
 
 
-class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
+class Cia402Master(CyclicStart, PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
     """HardwareInterface over a CAN bus. One instance per bus; start() may be called again after stop().
 
     diagnostics: where the plant side's true state comes from when it is in this process (the
@@ -159,10 +159,7 @@ class Cia402Master(PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
         self.kernel_filters = filter_to_ids(self.bus, self._wanted_ids)
         self._stopped = False
         self._started = True
-        # before the cyclic clocks start: in real time the collection first takes as long as the heap
-        # is big (650-800 ms in a process that ran the whole test suite), time no drive is to answer for
-        freeze_collector(collect=self.mode == "realtime")
-        self._cyclic_start = time.monotonic()
+        self._cyclic_start = self._begin_cyclic()  # every clock of the cyclic exchange from here on
         self._hb_reference = self._hb_checked = time.time()
         if self.mode == "realtime":
             # the first TPDOs get half a second (the SYNC task and the drives start up)

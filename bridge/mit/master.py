@@ -31,9 +31,9 @@ from bridge.drive_config import DriveConfigError
 from bridge.mit.codec import (ENTER_MOTOR_MODE, EXIT_MOTOR_MODE, P_BITS, REPLY_LENGTH, V_BITS, MitCodec,
                               cycle_frame_lengths, pack_command)
 from bridge.mit.config import MitConfig
-from bridge.protocols import DriveSetupError, PlantSideViews
+from bridge.protocols import CyclicStart, DriveSetupError, PlantSideViews
 from bridge.statistics import BusTraffic, bus_report
-from bridge.timing import MODES, CycleTimes, Mode, freeze_collector, period_us, release_collector
+from bridge.timing import MODES, CycleTimes, Mode, period_us, release_collector
 from bridge.wire import SentFrames, WireCounters, is_unsupported
 from core.hardware import JointSample, SafeStop, check_torque
 
@@ -41,7 +41,7 @@ P_TOP, V_TOP = (1 << P_BITS) - 1, (1 << V_BITS) - 1
 ENTER_RETRY_S = 1.0  # start-up: "enter motor mode" again to a drive that has not answered (s)
 
 
-class MitMaster(PlantSideViews):
+class MitMaster(CyclicStart, PlantSideViews):
     """HardwareInterface over one bus of MIT-mode drives; start() may be called again after stop().
 
     diagnostics, events: the plant side's, where it is in this process (the virtual drives); None
@@ -143,8 +143,7 @@ class MitMaster(PlantSideViews):
             raise DriveSetupError(f"bringing up the drives on {self.bus_name} failed: {error}") from None
         self.times, self.traffic = CycleTimes(self.period_s), BusTraffic()  # the cyclic exchange's alone
         self._stopped = False
-        freeze_collector(collect=self.mode == "realtime")  # before the clocks start; lockstep: no pause
-        self._cyclic_start = time.monotonic()
+        self._cyclic_start = self._begin_cyclic()  # before the clocks start
         self._tick0 = time.time()
 
     def _special(self, j: int, data: bytes) -> can.Message:

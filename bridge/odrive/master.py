@@ -29,9 +29,9 @@ from bridge.odrive import cansimple as cs
 from bridge.odrive.checks import EstimateChecks
 from bridge.odrive.codec import OdriveCodec
 from bridge.odrive.config import OdriveConfig
-from bridge.protocols import DriveSetupError, PlantSideViews
+from bridge.protocols import CyclicStart, DriveSetupError, PlantSideViews
 from bridge.statistics import BusTraffic, bus_report
-from bridge.timing import MODES, CycleTimes, Mode, PeriodError, freeze_collector, period_us, release_collector
+from bridge.timing import MODES, CycleTimes, Mode, PeriodError, period_us, release_collector
 from bridge.wire import SentFrames, WireCounters
 from core.hardware import JointSample, SafeStop, check_torque
 
@@ -51,7 +51,7 @@ def _frame(node_id: int, cmd: int, data: bytes = b"", remote: bool = False) -> c
     return msg
 
 
-class OdriveMaster(PlantSideViews, EstimateChecks):
+class OdriveMaster(CyclicStart, PlantSideViews, EstimateChecks):
     """HardwareInterface over a CAN bus of ODrive axes. One instance per bus; start() may follow stop().
 
     diagnostics, events: the plant side's, where it is in this process (the virtual drives); None
@@ -135,9 +135,8 @@ class OdriveMaster(PlantSideViews, EstimateChecks):
             raise DriveSetupError(f"bringing up the drives on {self.bus_name} failed: {error}") from None
         self._stopped = False
         self._started = True
-        # before the clock starts: a full collection takes tens of ms (lockstep: no pause now, none in the run)
-        freeze_collector(collect=self.mode == "realtime")
-        self._cyclic_start = self._due = time.monotonic()  # real time: when the next period's requests are due
+        # before the clock starts; real time: when the next period's requests are due
+        self._cyclic_start = self._due = self._begin_cyclic()
 
     def _closed_loop(self, j: int) -> bool:
         return self._axis_state[j] == cs.AXIS_STATE_CLOSED_LOOP_CONTROL and self._axis_error[j] == cs.ERROR_NONE
