@@ -6,17 +6,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from bridge.busload import CycleLoad, frame_bits
+from bridge.busload import CycleLoad, fd_frame_bits, frame_bits
 from bridge.timing import CycleTimes, percentiles_us
 from bridge.wire import WireCounters
 
-_FRAME_BITS = [frame_bits(n) for n in range(9)]
+# worst-case bits by data length: classic frames (0..8 bytes), and FD frames of 9..64 bytes (the bits
+# of both phases) so that one is counted, not an IndexError: only a forged one reaches a master (FD buses hand
+# their masters the classic frames they carry), which takes it as unsupported
+_FRAME_BITS = [frame_bits(n) for n in range(9)] + [sum(fd_frame_bits(n)) for n in range(9, 65)]
 
 
 class BusTraffic:
     """Frames and worst-case bits on the wire as one side saw them (sent and received), counted by
-    data length (classic frames, 0..8 bytes): a hot path adds one to a list slot, the totals are
-    summed when read."""
+    data length (0..64 bytes): a hot path adds one to a list slot, the totals are summed when read."""
 
     def __init__(self) -> None:
         self.sent_by_length = [0] * len(_FRAME_BITS)
