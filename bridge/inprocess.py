@@ -113,7 +113,8 @@ class InProcessBus:
             self.master: BusMaster = self.protocol.master(
                 self.master_bus, self.config, scenario.period_s, actuation=scenario.actuation, mode=mode,
                 torque_limit_nm=scenario.torque_limit_nm,
-                diagnostics=plant_side_diagnostics(self.drives) if mode == "lockstep" else None, events=self.drives.events,
+                diagnostics=plant_side_diagnostics(self.drives) if mode == "lockstep" else None,
+                events=self.drives.events,
                 bus_name=str(self.spec))
             self.drive_thread = DriveThread(self.drives, self._buses[-1])
             self.drive_thread.start()

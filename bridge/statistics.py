@@ -10,9 +10,9 @@ from bridge.busload import CycleLoad, fd_frame_bits, frame_bits
 from bridge.timing import CycleTimes, percentiles_us
 from bridge.wire import WireCounters
 
-# worst-case bits by data length: classic frames (0..8 bytes), and FD frames of 9..64 bytes (the bits
-# of both phases) so that one is counted, not an IndexError: only a forged one reaches a master (FD buses hand
-# their masters the classic frames they carry), which takes it as unsupported
+# worst-case bits by data length: classic frames (0..8 bytes), and FD frames of 9..64 bytes (the
+# bits of both phases), counted, not an IndexError: only a forged one reaches a master (an FD bus
+# hands its master the classic frames it carries), which takes it as unsupported
 _FRAME_BITS = [frame_bits(n) for n in range(9)] + [sum(fd_frame_bits(n)) for n in range(9, 65)]
 
 
