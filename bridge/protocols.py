@@ -13,6 +13,7 @@ nothing until a bus is used (the CLI imports this module on every start)."""
 from __future__ import annotations
 
 import importlib
+import time
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Protocol
 
@@ -45,12 +46,31 @@ class BusMaster(Protocol):
     write, applied, diagnostics, events, stop) that also reports its bus traffic."""
 
     times: CycleTimes  # real time: the wall-clock times of each period (bridge.timing)
+    # (the built-in masters derive from CyclicStart and PlantSideViews below: their start() ends in
+    # CyclicStart._begin_cyclic before the cyclic clocks start)
 
     def report(self) -> dict:
         """Bus load, ignored frames and timing of the run so far (formatted by sofntsm.bus_report)."""
 
     def close(self) -> None:
         """stop(), then end the session with the drives."""
+
+
+class CyclicStart:
+    """The step every bus master takes between its start-up and its cyclic exchange, in one place so
+    that no protocol gets its order wrong: _begin_cyclic() before any clock of the exchange is read."""
+
+    mode: str  # "lockstep" | "realtime"
+
+    def _begin_cyclic(self) -> float:
+        """The garbage collector frozen (bridge.timing.freeze_collector; in real time after a full
+        collection, which takes as long as the heap is big: 650-800 ms in a process that ran the
+        whole test suite, time no drive is to answer for; lockstep: no pause), then the time the
+        cyclic exchange starts at (time.monotonic()), for the master's clocks to start from."""
+        from bridge.timing import freeze_collector
+
+        freeze_collector(collect=self.mode == "realtime")
+        return time.monotonic()
 
 
 class PlantSideViews:
@@ -63,8 +83,36 @@ class PlantSideViews:
     def diagnostics(self) -> dict:
         return self._diagnostics() if self._diagnostics is not None else {}
 
+    @property
+    def diagnostics_layout(self) -> Callable[[], dict] | None:
+        """The run loop's flat-row path (core.loop), where the plant side offers one (diagnostics as
+        plant_side_diagnostics gives them): diagnostics()' names and shapes. None: the loop flattens
+        diagnostics() instead."""
+        return getattr(self._diagnostics, "layout", None)
+
+    @property
+    def diagnostics_row(self) -> Callable[[], list] | None:
+        """diagnostics()' values, flat, in diagnostics_layout()'s order; None where that is None."""
+        return getattr(self._diagnostics, "row", None)
+
     def events(self) -> list:
         return self._events() if self._events is not None else []
+
+
+class _RowDiagnostics:
+    """Virtual drives' diagnostics() as a callable, with their diagnostics_layout() and diagnostics_row()."""
+
+    def __init__(self, drives: VirtualDrives):
+        self._diagnostics, self.layout, self.row = drives.diagnostics, drives.diagnostics_layout, drives.diagnostics_row
+
+    def __call__(self) -> dict:
+        return self._diagnostics()
+
+
+def plant_side_diagnostics(drives: VirtualDrives) -> Callable[[], dict]:
+    """What a master takes as diagnostics from virtual drives in this process: their diagnostics(),
+    with the run loop's flat-row path where they offer it (diagnostics_layout, diagnostics_row)."""
+    return _RowDiagnostics(drives) if hasattr(drives, "diagnostics_row") else drives.diagnostics
 
 
 class VirtualDrives(Protocol):
@@ -87,7 +135,9 @@ class VirtualDrives(Protocol):
         """The time-outs that fire without a frame (e.g. a SYNC gone missing)."""
 
     def diagnostics(self) -> dict:
-        """The plant's true state at the last sampling instant (DirectHardware.diagnostics' keys)."""
+        """The plant's true state at the last sampling instant (DirectHardware.diagnostics' keys).
+        Optional beside it, the run loop's cheaper form: diagnostics_layout() and diagnostics_row(),
+        as DirectHardware has them (plant_side_diagnostics hands them to the master)."""
 
     def events(self) -> list:
         """The plant's events (core.events.Event) since the last call."""

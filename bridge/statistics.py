@@ -6,34 +6,49 @@ from __future__ import annotations
 
 import numpy as np
 
-from bridge.busload import CycleLoad, frame_bits
+from bridge.busload import CycleLoad, fd_frame_bits, frame_bits
 from bridge.timing import CycleTimes, percentiles_us
 from bridge.wire import WireCounters
 
-_FRAME_BITS = [frame_bits(n) for n in range(9)]
+# worst-case bits by data length: classic frames (0..8 bytes), and FD frames of 9..64 bytes (the
+# bits of both phases), counted, not an IndexError: only a forged one reaches a master (an FD bus
+# hands its master the classic frames it carries), which takes it as unsupported
+_FRAME_BITS = [frame_bits(n) for n in range(9)] + [sum(fd_frame_bits(n)) for n in range(9, 65)]
 
 
 class BusTraffic:
-    """Frames and worst-case bits on the wire as one side saw them (sent and received)."""
+    """Frames and worst-case bits on the wire as one side saw them (sent and received), counted by
+    data length (0..64 bytes): a hot path adds one to a list slot, the totals are summed when read."""
 
     def __init__(self) -> None:
-        self.frames = self.bits = 0
-        self.received = 0  # of the frames, those received (own echoes included)
+        self.sent_by_length = [0] * len(_FRAME_BITS)
+        self.received_by_length = [0] * len(_FRAME_BITS)  # own echoes included
+        self.echoes_by_length = [0] * len(_FRAME_BITS)  # of those received, this side's own coming back
 
     def count(self, dlc: int) -> None:
         """A frame sent."""
-        self.frames += 1
-        self.bits += _FRAME_BITS[dlc]
+        self.sent_by_length[dlc] += 1
 
     def count_received(self, dlc: int) -> None:
-        self.frames += 1
-        self.bits += _FRAME_BITS[dlc]
-        self.received += 1
+        self.received_by_length[dlc] += 1
 
     def uncount(self, dlc: int) -> None:
         """A frame counted on receipt that was this side's own coming back: not traffic twice."""
-        self.frames -= 1
-        self.bits -= _FRAME_BITS[dlc]
+        self.echoes_by_length[dlc] += 1
+
+    @property
+    def received(self) -> int:
+        """Frames received (own echoes included)."""
+        return sum(self.received_by_length)
+
+    @property
+    def frames(self) -> int:
+        return sum(self.sent_by_length) + self.received - sum(self.echoes_by_length)
+
+    @property
+    def bits(self) -> int:
+        return sum((s + r - e) * b for s, r, e, b in zip(self.sent_by_length, self.received_by_length,
+                                                        self.echoes_by_length, _FRAME_BITS))
 
 
 def bus_report(bus_name: str, mode: str, actuation: str, periods: int, period_s: float, load: CycleLoad,

@@ -13,6 +13,7 @@ round() is the same round-half-to-even, its float arithmetic the same IEEE doubl
 from __future__ import annotations
 
 import math
+from operator import truediv
 from collections.abc import Sequence
 
 import numpy as np
@@ -30,6 +31,16 @@ def _to_int(value: float, low: int, high: int) -> int:
     if value <= low:
         return low
     return round(value)
+
+
+def _to_int32s(values: list[float], scales: list[float]) -> list[int]:
+    """_to_int(x * scale) within INTEGER32 per value: a loop, not a comprehension (in Python 3.11 a
+    comprehension is a function call of its own, a good part of the cost for a few joints)."""
+    out = []
+    for x, scale in zip(values, scales):
+        v = x * scale
+        out.append(INT32_MAX if v >= INT32_MAX else INT32_MIN if v <= INT32_MIN else round(v))
+    return out
 
 
 def _floats(values) -> list[float]:
@@ -66,14 +77,13 @@ class Cia402Codec:
     # --- drive -> master ----------------------------------------------------------------------
     def state_to_wire(self, q, qdot) -> tuple[list[int], list[int]]:
         """(0x6064 counts, 0x606C units) per joint, within INTEGER32."""
-        counts = [_to_int(x * s, INT32_MIN, INT32_MAX) for x, s in zip(_floats(q), self._position_scale)]
-        units = [_to_int(x * s, INT32_MIN, INT32_MAX) for x, s in zip(_floats(qdot), self._velocity_scale)]
-        return counts, units
+        return _to_int32s(_floats(q), self._position_scale), _to_int32s(_floats(qdot), self._velocity_scale)
 
     def state_from_wire(self, counts, units) -> tuple[np.ndarray, np.ndarray]:
         """(q in rad, qdot in rad/s) from wire integers."""
-        return (np.array([c / s for c, s in zip(counts, self._position_scale)]),
-                np.array([u / s for u, s in zip(units, self._velocity_scale)]))
+        q = np.array(list(map(truediv, counts, self._position_scale)))
+        qdot = np.array(list(map(truediv, units, self._velocity_scale)))
+        return q, qdot
 
     def quantize_state(self, q, qdot) -> tuple[np.ndarray, np.ndarray]:
         """What the master decodes from what the drive encodes."""
@@ -84,11 +94,24 @@ class Cia402Codec:
         """0x6071 per mille per joint (within INTEGER16) from finite joint torques (N m)."""
         return [_to_int(x * s, INT16_MIN, INT16_MAX) for x, s in zip(_floats(tau_nm), self._torque_scale)]
 
+    def command_to_wire(self, tau_nm: list[float]) -> tuple[list[int], bool]:
+        """limit_torque(torque_to_wire(tau_nm)) in one pass, the master's per-period encoding: (0x6071 per
+        mille per joint, whether any was clamped to max torque). tau_nm: finite floats, a list."""
+        wire, clamped = [], False
+        for x, s, m in zip(tau_nm, self._torque_scale, self._max_permille):
+            w = INT16_MAX if (v := x * s) >= INT16_MAX else INT16_MIN if v <= INT16_MIN else round(v)
+            if w > m:
+                w, clamped = m, True
+            elif w < -m:
+                w, clamped = -m, True
+            wire.append(w)
+        return wire, clamped
+
     def limit_torque(self, permille) -> tuple[list[int], list[bool]]:
         """The drive's clamp to max torque 0x6072: (limited per mille, which joints were clamped)."""
         limited = [min(max(int(w), -m), m) for w, m in zip(permille, self._max_permille)]
         return limited, [a != int(b) for a, b in zip(limited, permille)]
 
     def torque_from_wire(self, permille) -> np.ndarray:
-        """Joint torques (N m) from per mille."""
-        return np.array([int(w) / s for w, s in zip(permille, self._torque_scale)])
+        """Joint torques (N m) from per mille (integers)."""
+        return np.array(list(map(truediv, permille, self._torque_scale)))
