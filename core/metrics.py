@@ -60,6 +60,70 @@ class RunMetrics:
         }
 
 
+_ROWS_PER_CHUNK = 1 << 16  # periods of a trace taken at a time: a long trace's metrics cost no more than this
+
+
+class _Indices:
+    """The indices accumulated over consecutive chunks of samples, each chunk starting with the last
+    sample of the one before (so that the trapezoids and differences span chunks). A run of one chunk
+    is computed exactly as numpy computes it on the whole arrays; a longer one is the sum of its
+    chunks' sums, the same for a trace in memory as for a spilled one."""
+
+    def __init__(self, n_joints: int, t_final: float, rms_window_s: float | None):
+        zeros = np.zeros(n_joints)
+        self.iae, self.itae, self.isv, self.variation, self.peak = zeros, zeros, zeros, zeros, np.full(n_joints, -np.inf)
+        self.window_from = None if rms_window_s is None else t_final - rms_window_s * (1 + _WINDOW_TOLERANCE)
+        self.squares, self.in_window = zeros, 0
+        self.t0: float | None = None
+        self.last_abs_e = zeros
+
+    def add(self, t: np.ndarray, e: np.ndarray, tau: np.ndarray, applied: np.ndarray, first: bool) -> None:
+        # C order whatever the chunk's layout (a spilled trace's is column-major): numpy sums a reduction
+        # along a contiguous axis pairwise, along a strided one in order; so the sums are the same either way
+        t, e, tau, applied = (np.ascontiguousarray(values) for values in (t, e, tau, applied))
+        if np.any(np.diff(t) <= 0):
+            raise ValueError("t must be strictly increasing")
+        if first:
+            self.t0 = float(t[0])
+        abs_e = np.abs(e)
+        # numpy's own trapezoid: scipy.integrate's is the same rule and costs ~0.35 s of import per run
+        self.iae = self.iae + np.trapezoid(abs_e, t, axis=0)
+        self.itae = self.itae + np.trapezoid(t[:, None] * abs_e, t, axis=0)
+        self.isv = self.isv + np.trapezoid(applied**2, t, axis=0)
+        own = slice(None) if first else slice(1, None)  # the sample shared with the chunk before counts there
+        self.peak = np.maximum(self.peak, np.max(np.abs(tau[own]), axis=0, initial=-np.inf))
+        self.variation = self.variation + np.sum(np.abs(np.diff(tau, axis=0)), axis=0)
+        if self.window_from is not None:
+            in_window = t[own] >= self.window_from
+            self.squares = self.squares + np.add.reduce(e[own][in_window] ** 2, axis=0)
+            self.in_window += int(np.count_nonzero(in_window))
+        self.last_abs_e = abs_e[-1]
+
+    def metrics(self, t_final: float, isv_signal: str) -> RunMetrics:
+        chattering = self.variation / (t_final - self.t0)
+        rms = [None] * len(self.iae) if self.window_from is None else list(np.sqrt(self.squares / self.in_window))
+        return RunMetrics(
+            tuple(
+                JointMetrics(
+                    iae=float(self.iae[j]),
+                    itae=float(self.itae[j]),
+                    isv=float(self.isv[j]),
+                    peak_torque_nm=float(self.peak[j]),
+                    final_error_rad=float(self.last_abs_e[j]),
+                    chattering_nm_per_s=float(chattering[j]),
+                    rms_error_rad=None if rms[j] is None else float(rms[j]),
+                )
+                for j in range(len(self.iae))
+            ),
+            isv_signal,
+        )
+
+
+def _check_window(rms_window_s: float | None) -> None:
+    if rms_window_s is not None and not rms_window_s > 0:
+        raise ValueError(f"rms_window_s must be > 0, got {rms_window_s}")
+
+
 def compute_metrics(
     t_s: ArrayLike, e_rad: ArrayLike, tau_nm: ArrayLike, *, rms_window_s: float | None = None,
     tau_applied_nm: ArrayLike | None = None,
@@ -73,54 +137,33 @@ def compute_metrics(
     applied = tau if tau_applied_nm is None else np.asarray(tau_applied_nm, dtype=float)
     if t.ndim != 1 or t.size < 2:
         raise ValueError(f"t must be 1-D with at least 2 samples, got shape {t.shape}")
-    if np.any(np.diff(t) <= 0):
-        raise ValueError("t must be strictly increasing")
     for name, values in (("e", e), ("tau", tau), ("tau_applied", applied)):
         if values.ndim != 2 or values.shape[0] != t.size:
             raise ValueError(f"{name} must have shape (len(t), n_joints) = ({t.size}, n), got {values.shape}")
     if not e.shape == tau.shape == applied.shape:
         raise ValueError(f"e, tau and tau_applied must have the same shape, got {e.shape}, {tau.shape} and "
                          f"{applied.shape}")
-
-    abs_e = np.abs(e)
-    duration = t[-1] - t[0]
-    # numpy's own trapezoid: scipy.integrate's is the same rule and costs ~0.35 s of import per run
-    iae = np.trapezoid(abs_e, t, axis=0)
-    itae = np.trapezoid(t[:, None] * abs_e, t, axis=0)
-    isv = np.trapezoid(applied**2, t, axis=0)
-    peak = np.max(np.abs(tau), axis=0)
-    chattering = np.sum(np.abs(np.diff(tau, axis=0)), axis=0) / duration
-    rms: list[float | None] = [None] * e.shape[1]
-    if rms_window_s is not None:
-        if not rms_window_s > 0:
-            raise ValueError(f"rms_window_s must be > 0, got {rms_window_s}")
-        in_window = t >= t[-1] - rms_window_s * (1 + _WINDOW_TOLERANCE)
-        rms = list(np.sqrt(np.mean(e[in_window] ** 2, axis=0)))
-
-    return RunMetrics(
-        tuple(
-            JointMetrics(
-                iae=float(iae[j]),
-                itae=float(itae[j]),
-                isv=float(isv[j]),
-                peak_torque_nm=float(peak[j]),
-                final_error_rad=float(abs_e[-1, j]),
-                chattering_nm_per_s=float(chattering[j]),
-                rms_error_rad=None if rms[j] is None else float(rms[j]),
-            )
-            for j in range(e.shape[1])
-        ),
-        COMMANDED if tau_applied_nm is None else APPLIED,
-    )
+    _check_window(rms_window_s)
+    indices = _Indices(e.shape[1], float(t[-1]), rms_window_s)
+    indices.add(t, e, tau, applied, first=True)
+    return indices.metrics(float(t[-1]), COMMANDED if tau_applied_nm is None else APPLIED)
 
 
 def trace_metrics(trace: Trace, *, rms_window_s: float | None = None) -> RunMetrics:
     """A run's indices from its trace: the error of the true state where the trace has it (q_true, a
-    simulated plant), else of the measured one; ISV of tau_applied where the trace has it, else of tau."""
-    q = trace["q_true"] if "q_true" in trace else trace["q"]
-    applied = trace[APPLIED] if APPLIED in trace else None
-    return compute_metrics(trace["t"], q - trace["q_desired"], trace["tau"], rms_window_s=rms_window_s,
-                           tau_applied_nm=applied)
+    simulated plant), else of the measured one; ISV of tau_applied where the trace has it, else of tau.
+    Taken _ROWS_PER_CHUNK periods at a time (a spilled trace is read so, never whole)."""
+    if trace.length < 2:
+        raise ValueError(f"t must be 1-D with at least 2 samples, got shape ({trace.length},)")
+    _check_window(rms_window_s)
+    measured = "q_true" if "q_true" in trace else "q"
+    applied = APPLIED if APPLIED in trace else COMMANDED
+    t_final = float(trace["t"][-1])
+    indices = _Indices(trace.shapes()["tau"][0], t_final, rms_window_s)
+    names = ["t", measured, "q_desired", "tau", applied]
+    for k, chunk in enumerate(trace.chunks(_ROWS_PER_CHUNK, list(dict.fromkeys(names)), overlap=1)):
+        indices.add(chunk["t"], chunk[measured] - chunk["q_desired"], chunk["tau"], chunk[applied], first=k == 0)
+    return indices.metrics(t_final, applied)
 
 
 def isv_caption(metrics_by_controller: Mapping[str, RunMetrics]) -> str:

@@ -1,14 +1,30 @@
-"""The trace of one run: every signal at every control period, in one array allocated once."""
+"""The trace of one run: every signal at every control period, in one array allocated once, or, for a
+run whose trace would exceed a memory budget, on disk.
+
+Up to TRACE_MEMORY_BUDGET_BYTES (n_steps x floats per period x 8 bytes) the trace is one float64 array
+in memory, as fast as it gets (record_row packs a row into it) and nothing else to manage. Above it
+(at 1 kHz and 41 floats per period, beyond ~13 min of run) the rows go to a column-major spill file
+(core.trace_spill: unlinked, so nothing is left behind on a crash or SIGKILL) in blocks of
+SPILL_BLOCK_ROWS, so the run's memory stays that block: a 1 h run at 1 kHz would otherwise hold
+1.2 GB of trace. float64 is kept either way: trace.csv prints each value's repr, and a run's outputs
+do not depend on its length. Whatever reads a long trace reads it in chunks (chunks(): the metrics,
+trace.csv, trace.npz, the Rerun recording), so no consumer holds the whole run either; `signals`
+still gives every signal whole, memory-mapped from the file in the spill case (pages read as touched,
+file-backed and reclaimable, not the process's own memory).
+"""
 
 from __future__ import annotations
 
 import csv
 import os
 import struct
-from collections.abc import Mapping, Sequence
+import zipfile
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+
+from core.trace_spill import SpillFile
 
 # the signal of the torque the actuators applied (N m, core.hardware.HardwareInterface.applied), which
 # the run loop records where the hardware can tell; `tau` is the controller's command
@@ -18,25 +34,35 @@ Shape = tuple[int, ...]  # of one period's value of a signal: () a scalar, (n,) 
 Layout = Mapping[str, Shape]  # signals by name in the order of their values in a flat row
 
 _CSV_ROWS_PER_CHUNK = 4096  # rows formatted at a time: writing a long trace costs no more memory than this
+_NPZ_ROWS_PER_CHUNK = 1 << 16  # rows of one signal written to trace.npz at a time
+TRACE_MEMORY_BUDGET_BYTES = 256 * 1024**2  # a trace larger than this is spilled to disk
+SPILL_BLOCK_ROWS = 4096  # periods kept in memory between two writes to the spill file
+Columns = Mapping[str, tuple[int, int, Shape]]  # name -> (first column, width, shape)
 
 
 class Trace:
     """Signals by name, each an array with one row per control period (shape (length,) or
     (length, n)), all of them columns of one float64 array of n_steps rows, allocated when the first
     period is recorded: a run's trace costs n_steps x (its floats per period) x 8 bytes and nothing
-    per period besides.
+    per period besides. Above memory_budget_bytes the array holds SPILL_BLOCK_ROWS periods and the
+    rest is on disk in spill_folder (None: TMPDIR's; see the module's docstring); `spilled` says which.
 
     A period is recorded either as a mapping name -> value (record: a name first seen in a later
     period is NaN in the periods before it, a name a period lacks is NaN there) or, once the layout
     is declared, as a flat row of floats in the layout's order (record_row), the cheapest way."""
 
-    def __init__(self, n_steps: int):
+    def __init__(self, n_steps: int, memory_budget_bytes: int | None = None,
+                 spill_folder: str | os.PathLike | None = None):
         self.n_steps = n_steps  # the planned length; a run that stops early is shorter
+        self._budget = TRACE_MEMORY_BUDGET_BYTES if memory_budget_bytes is None else memory_budget_bytes
+        self._spill_folder = spill_folder
         self._columns: dict[str, tuple[int, int, Shape]] = {}  # name -> (first column, width, shape)
-        self._data = np.empty((n_steps, 0))
+        self._data = np.empty((n_steps, 0))  # all rows; spilled: the rows from _block_start on
         self._length = 0
         self._row_format: struct.Struct | None = None  # record_row's packing of one row into _data
         self._signals: tuple[int, dict[str, np.ndarray]] = (0, {})  # (for which length, views)
+        self._spill: SpillFile | None = None
+        self._block_start = 0  # spilled: the period of _data's first row
 
     @property
     def length(self) -> int:
@@ -44,15 +70,27 @@ class Trace:
 
     @property
     def nbytes(self) -> int:
-        """The bytes the trace holds: its array, allocated for n_steps rows."""
+        """The bytes the trace holds in memory: its array, for n_steps rows or, spilled, a block."""
         return self._data.nbytes
+
+    @property
+    def spilled(self) -> bool:
+        return self._spill is not None
+
+    @property
+    def width(self) -> int:
+        """Floats per period."""
+        return self._data.shape[1]
 
     def declare(self, layout: Layout) -> None:
         """Fix the signals (names and shapes, in the order of record_row's values) before the first
         period; a mapping recorded later may still add names."""
         if self._length:
             raise ValueError("the trace's layout is declared before its first period")
-        self._columns, self._data = {}, np.empty((self.n_steps, 0))
+        if self._spill is not None:
+            self._spill.close()
+        self._columns, self._data, self._spill = {}, np.empty((self.n_steps, 0)), None
+        self.__dict__.pop("record_row", None)  # the in-memory record_row again
         self._widen({name: tuple(shape) for name, shape in layout.items()})
 
     def record_row(self, k: int, row: Sequence[float]) -> None:
@@ -66,6 +104,20 @@ class Trace:
             raise ValueError(f"period {k}: {len(row)} values for the {self._data.shape[1]} of the layout") from error
         self._length = k + 1
 
+    def _record_row_spilled(self, k: int, row: Sequence[float]) -> None:
+        """record_row of a spilled trace (bound in its place, so the in-memory one pays nothing)."""
+        if k != self._length or k >= self.n_steps:
+            self._refuse(k)
+        i = k - self._block_start
+        if i == SPILL_BLOCK_ROWS:
+            self._next_block()
+            i = 0
+        try:
+            self._row_format.pack_into(self._data, i * self._row_format.size, *row)
+        except struct.error as error:
+            raise ValueError(f"period {k}: {len(row)} values for the {self._data.shape[1]} of the layout") from error
+        self._length = k + 1
+
     def record(self, k: int, values: Mapping[str, float | np.ndarray]) -> None:
         if k != self._length or k >= self.n_steps:
             self._refuse(k)
@@ -73,7 +125,9 @@ class Trace:
         new = {name: value.shape for name, value in arrays.items() if name not in self._columns}
         if new:
             self._widen(new)
-        row = self._data[k]
+        if self._spill is not None and k - self._block_start == SPILL_BLOCK_ROWS:
+            self._next_block()
+        row = self._data[k - self._block_start]
         if len(arrays) < len(self._columns):
             row[:] = np.nan
         for name, value in arrays.items():
@@ -89,64 +143,142 @@ class Trace:
         raise ValueError(f"period {k} recorded after period {self._length - 1}")
 
     def _widen(self, layout: Mapping[str, Shape]) -> None:
-        """Columns for new signals, NaN in the periods recorded so far."""
-        width = self._data.shape[1]
+        """Columns for new signals, NaN in the periods recorded so far; spilled from the width on
+        whose n_steps rows exceed the budget."""
+        old_width = self._data.shape[1]
+        width = old_width
         for name, shape in layout.items():
             self._columns[name] = (width, int(np.prod(shape, dtype=int)), shape)
             width += self._columns[name][1]
-        data = np.empty((self.n_steps, width))
-        data[:self._length, :self._data.shape[1]] = self._data[:self._length]
-        data[:self._length, self._data.shape[1]:] = np.nan
-        self._data = data
         self._row_format = struct.Struct(f"={width}d")
+        if self.n_steps * width * 8 <= self._budget:
+            data = np.empty((self.n_steps, width))
+            data[:self._length, :old_width] = self._data[:self._length]
+            data[:self._length, old_width:] = np.nan
+            self._data = data
+            return
+        self._sync()
+        old, spill = self._spill, SpillFile(self.n_steps, width, self._spill_folder)
+        for start in range(0, self._length, SPILL_BLOCK_ROWS):  # the periods so far, then NaN in new columns
+            stop = min(start + SPILL_BLOCK_ROWS, self._length)
+            rows = self._data[start:stop] if old is None else old.read(range(old_width), start, stop)
+            spill.write_rows(start, np.hstack([rows, np.full((stop - start, width - old_width), np.nan)]))
+        if old is not None:
+            old.close()
+        self._spill, self._block_start = spill, self._length
+        self._data = np.empty((SPILL_BLOCK_ROWS, width))
+        self.record_row = self._record_row_spilled
+
+    def _next_block(self) -> None:
+        self._sync()
+        self._block_start += SPILL_BLOCK_ROWS
+
+    def _sync(self) -> None:
+        """The rows of the block in memory written to the spill file (kept in memory too)."""
+        if self._spill is not None and self._length > self._block_start:
+            self._spill.write_rows(self._block_start, self._data[:self._length - self._block_start])
+
+    def _views(self, block: np.ndarray, columns: Columns) -> dict[str, np.ndarray]:
+        """Each signal of `columns` as a view of block (rows x its columns)."""
+        return {name: block[:, first] if shape == () else block[:, first:first + width].reshape(-1, *shape)
+                for name, (first, width, shape) in columns.items()}
 
     @property
     def signals(self) -> dict[str, np.ndarray]:
-        """Views of the periods recorded so far, by name (none before the first period)."""
+        """Views of the periods recorded so far, by name (none before the first period); of a spilled
+        trace, views of its memory-mapped file (read as touched; chunks() reads a part at a time)."""
         length, views = self._signals
         if length != self._length:
-            data = self._data[:self._length]
-            views = {name: data[:, first] if shape == () else data[:, first:first + width].reshape(-1, *shape)
-                     for name, (first, width, shape) in self._columns.items()} if self._length else {}
+            if not self._length:
+                views = {}
+            elif self._spill is None:
+                views = self._views(self._data[:self._length], self._columns)
+            else:
+                self._sync()
+                mapped = self._spill.mapped()
+                views = {name: np.moveaxis(mapped[first:first + width].reshape(*shape, self.n_steps)[..., :self._length],
+                                           -1, 0) for name, (first, width, shape) in self._columns.items()}
             self._signals = (self._length, views)
         return views
+
+    def chunks(self, rows: int, names: Sequence[str] | None = None, overlap: int = 0) -> Iterator[dict[str, np.ndarray]]:
+        """The signals (those named, else all) over consecutive periods, `rows` at a time, each chunk
+        starting `overlap` periods before its own (the last chunk's, so that differences span chunks);
+        in memory, views; spilled, read from the file (only the named signals' columns), so a chunk
+        costs its rows and no more."""
+        columns = {name: self._columns[name] for name in (self._columns if names is None else names)}
+        if not self._length or not columns:
+            return
+        self._sync()
+        if self._spill is not None:  # the columns read, renumbered from 0 in their order
+            spans = sorted({(first, width) for first, width, _ in columns.values()})
+            read = [c for first, width in spans for c in range(first, first + width)]
+            at = {c: i for i, c in enumerate(read)}
+            local = {name: (at[first], width, shape) for name, (first, width, shape) in columns.items()}
+        for start in range(0, self._length, rows):
+            first_row, stop = max(0, start - overlap), min(start + rows, self._length)
+            if self._spill is None:
+                yield self._views(self._data[first_row:stop], columns)
+            else:
+                yield self._views(self._spill.read(read, first_row, stop), local)
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.signals[name]
 
     def __contains__(self, name: str) -> bool:
-        return name in self.signals
+        return name in self._columns and self._length > 0
 
     def names(self) -> list[str]:
-        return list(self.signals)
+        return list(self._columns) if self._length else []
+
+    def shapes(self) -> dict[str, Shape]:
+        """Each signal's shape in one period (() a scalar, (n,) per joint)."""
+        return {name: shape for name, (_, _, shape) in self._columns.items()}
 
     def columns(self) -> dict[str, np.ndarray]:
         """Flat columns, one per scalar: a per-joint signal "q" becomes "q1", "q2", ..."""
-        flat = {}
-        for name, values in self.signals.items():
-            if values.ndim == 1:
-                flat[name] = values
-            else:
-                for j in range(values.shape[1]):
-                    flat[f"{name}{j + 1}"] = values[:, j]
-        return flat
+        return flat_columns(self.signals)
 
     def write_npz(self, path: Path) -> None:
-        """Every signal with its shape, by name (numpy.load reads it back); never half-written."""
+        """Every signal with its shape, by name (numpy.load reads it back), as numpy.savez writes it
+        but a chunk of rows at a time; never half-written."""
         partial = path.with_name(path.name + ".partial")
-        with open(partial, "wb") as out:
-            np.savez(out, **self.signals)
+        with zipfile.ZipFile(partial, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as archive:
+            for name, shape in (self.shapes().items() if self._length else ()):
+                with archive.open(name + ".npy", "w", force_zip64=True) as member:
+                    header = {"descr": np.lib.format.dtype_to_descr(np.dtype(np.float64)), "fortran_order": False,
+                              "shape": (self._length, *shape)}
+                    np.lib.format.write_array_header_1_0(member, header)
+                    for chunk in self.chunks(_NPZ_ROWS_PER_CHUNK, [name]):
+                        member.write(np.ascontiguousarray(chunk[name]).data)
         os.replace(partial, path)
 
     def write_csv(self, path: Path) -> None:
         """Written to a temporary file and moved into place: never half-written."""
-        columns = list(self.columns().items())
         partial = path.with_name(path.name + ".partial")
         with open(partial, "w", newline="") as out:
             writer = csv.writer(out)
-            writer.writerow(name for name, _ in columns)
-            for start in range(0, self._length if columns else 0, _CSV_ROWS_PER_CHUNK):
-                chunk = [values[start:start + _CSV_ROWS_PER_CHUNK] for _, values in columns]
+            writer.writerow(flat_names(self.shapes()) if self._length else [])
+            for chunk in self.chunks(_CSV_ROWS_PER_CHUNK):
+                columns = list(flat_columns(chunk).values())
                 # the rows as csv.writer writes floats (repr, never quoted, "\r\n"), joined here: 2x faster
-                out.write("".join(",".join(map(repr, row)) + "\r\n" for row in np.column_stack(chunk).tolist()))
+                out.write("".join(",".join(map(repr, row)) + "\r\n" for row in np.column_stack(columns).tolist()))
         os.replace(partial, path)
+
+
+def flat_names(shapes: Mapping[str, Shape]) -> list[str]:
+    """The flat columns' names (see flat_columns) of signals of these shapes."""
+    return [name if shape == () else f"{name}{j + 1}" for name, shape in shapes.items()
+            for j in range(1 if shape == () else shape[0])]
+
+
+def flat_columns(signals: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Flat columns, one per scalar: a per-joint signal "q" becomes "q1", "q2", ..."""
+    flat = {}
+    for name, values in signals.items():
+        if values.ndim == 1:
+            flat[name] = values
+        else:
+            for j in range(values.shape[1]):
+                flat[f"{name}{j + 1}"] = values[:, j]
+    return flat
