@@ -178,6 +178,25 @@ class Trace:
         if self._spill is not None and self._length > self._block_start:
             self._spill.write_rows(self._block_start, self._data[:self._length - self._block_start])
 
+    def __getstate__(self) -> dict:
+        """A spilled trace pickles as a reader of its periods so far, without its file: the receiving
+        process attaches a descriptor of it (spill_fileno, attach_spill)."""
+        if self._spill is None:
+            return self.__dict__
+        self._sync()
+        state = {key: value for key, value in self.__dict__.items() if key != "record_row"}
+        return state | {"_data": np.empty((0, self.width)), "_block_start": self._length, "_signals": (0, {}),
+                        "_row_format": None,
+                        "_spill": None, "_spill_shape": (self._spill.n_steps, self._spill.width)}
+
+    def spill_fileno(self) -> int | None:
+        """The spill file's descriptor (None in memory), for another process to read the trace."""
+        return None if self._spill is None else self._spill.fileno()
+
+    def attach_spill(self, fd: int) -> None:
+        """The spill file of the trace this one was pickled from (its descriptor, owned from then on)."""
+        self._spill = SpillFile.reopen(fd, *self.__dict__.pop("_spill_shape"))
+
     def _views(self, block: np.ndarray, columns: Columns) -> dict[str, np.ndarray]:
         """Each signal of `columns` as a view of block (rows x its columns)."""
         return {name: block[:, first] if shape == () else block[:, first:first + width].reshape(-1, *shape)

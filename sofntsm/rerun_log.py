@@ -10,6 +10,10 @@ fainter ghost: a planar chain as LineStrips2D, a spatial one as LineStrips3D, wi
 model's URDF (if it has one) moving with the actual pose (sofntsm.rerun_urdf). Events are TextLog
 entries, and wall-clock series of real-time runs go on a "wall_time" timeline.
 
+A trace is sent _ROWS_PER_CHUNK periods at a time (one send_columns per entity and chunk, the arm's
+poses computed per chunk), so that neither this process nor Rerun's encoder holds a long run whole:
+a spilled core.trace.Trace is read from its file a chunk at a time.
+
 rerun-sdk (pinned 0.41.x; its API changes between minor versions) is the optional extra "rerun":
 it is imported only when something is logged, since importing it takes about half a second.
 """
@@ -18,7 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Union
 
@@ -44,6 +48,7 @@ JointPositions = Callable[[np.ndarray], np.ndarray]
 ArmPoses = Mapping[str, np.ndarray]
 Arm = Union[JointPositions, ArmPoses, None]
 
+_ROWS_PER_CHUNK = 1 << 16  # periods sent to Rerun at a time
 ARM_COLOR, ARM_GHOST_COLOR = (31, 119, 180, 255), (200, 200, 200, 110)
 ARM_POSES = ("desired", "actual")  # drawn in this order: the ghost below
 
@@ -77,7 +82,8 @@ def arm_extent(poses: Mapping[str, np.ndarray]) -> ArmExtent | None:
     return ArmExtent(planar, 1.1 * reach if reach > 0 else 1.0)
 
 
-def _send_arm(rec, rr, prefix: str, t: Any, poses: Mapping[str, np.ndarray], planar: bool, color) -> None:
+def _send_arm(rec, rr, prefix: str, t: Any, poses: Mapping[str, np.ndarray], planar: bool, color,
+              static: bool = True) -> None:
     for pose in ARM_POSES:
         if pose not in poses:
             continue
@@ -88,6 +94,8 @@ def _send_arm(rec, rr, prefix: str, t: Any, poses: Mapping[str, np.ndarray], pla
             strips, archetype = points, rr.LineStrips3D
         path = f"{prefix}/arm/{pose}"
         rec.send_columns(path, indexes=[t], columns=archetype.columns(strips=strips.astype(np.float32)))
+        if not static:  # the style is sent with the first chunk
+            continue
         ghost = pose == "desired"
         style = dict(colors=[_rgba(ARM_GHOST_COLOR if ghost else color)], radii=[0.05 if ghost else 0.025])
         if planar:
@@ -108,13 +116,15 @@ def _rgba(color: Sequence[int]) -> int:
     return (r << 24) | (g << 16) | (b << 8) | a
 
 
-def _send_series(rec, rr, path: str, t: Any, values: np.ndarray, name: str, color: Sequence[int]) -> None:
+def _send_series(rec, rr, path: str, t: Any, values: np.ndarray, name: str, color: Sequence[int],
+                 static: bool = True) -> None:
     rec.send_columns(path, indexes=[t], columns=rr.Scalars.columns(scalars=values))
-    rec.send_columns(path, indexes=[], columns=rr.SeriesLines.columns(names=[name], colors=[_rgba(color)]))
+    if static:
+        rec.send_columns(path, indexes=[], columns=rr.SeriesLines.columns(names=[name], colors=[_rgba(color)]))
 
 
 def _send_signals(rec, rr, prefix: str, t: Any, signals: Mapping[str, np.ndarray],
-                  colors: Mapping[tuple[str, str], tuple[int, ...]], name_prefix: str = "") -> None:
+                  colors: Mapping[tuple[str, str], tuple[int, ...]], name_prefix: str = "", static: bool = True) -> None:
     for name, values in signals.items():
         if name in NOT_PLOTTED:
             continue
@@ -123,7 +133,7 @@ def _send_signals(rec, rr, prefix: str, t: Any, signals: Mapping[str, np.ndarray
         shown_prefix = "" if name in REFERENCE_SIGNALS else name_prefix
         for label, column in zip(component_labels(name, values), columns):
             _send_series(rec, rr, entity_path(prefix, name, label), t, column, shown_prefix + series_name(name, label),
-                         colors.get((name, label), SERIES_COLORS[0]))
+                         colors.get((name, label), SERIES_COLORS[0]), static)
 
 
 def _send_events(rec, rr, prefix: str, rows: list[tuple[float, str, str]]) -> None:
@@ -144,18 +154,60 @@ def _send_wall_series(rec, rr, prefix: str, wall_series: Mapping[str, WallSeries
                          SERIES_COLORS[k % len(SERIES_COLORS)])
 
 
-def _log_one(rec, rr, prefix: str, signals: Mapping[str, np.ndarray], events: Sequence[Event],
-             poses: Mapping[str, np.ndarray], planar: bool, wall_series, colors, name_prefix: str = "",
-             arm_color=ARM_COLOR, urdf: UrdfArm | None = None) -> None:
-    t = rr.TimeColumn(TIMELINE, duration=_ns(signals["t"]))
-    _send_signals(rec, rr, prefix, t, signals, colors, name_prefix)
-    _send_arm(rec, rr, prefix, t, poses, planar, arm_color)
-    if _draws_urdf(urdf, poses, planar):
-        actual = next(name for name in ARM_POSE_SIGNALS if name in signals)
-        send_urdf(rec, rr, t, signals[actual], urdf, prefix.strip("/"))
+Chunks = Callable[[], Iterator[tuple[Mapping[str, np.ndarray], Mapping[str, np.ndarray]]]]  # (signals, poses)
+
+
+def _log_one(rec, rr, prefix: str, chunks: Chunks, events: Sequence[Event], planar: bool, wall_series, colors,
+             name_prefix: str = "", arm_color=ARM_COLOR, urdf: UrdfArm | None = None) -> None:
+    for k, (signals, poses) in enumerate(chunks()):
+        t = rr.TimeColumn(TIMELINE, duration=_ns(signals["t"]))
+        _send_signals(rec, rr, prefix, t, signals, colors, name_prefix, static=k == 0)
+        _send_arm(rec, rr, prefix, t, poses, planar, arm_color, static=k == 0)
+        if _draws_urdf(urdf, poses, planar):
+            actual = next(name for name in ARM_POSE_SIGNALS if name in signals)
+            send_urdf(rec, rr, t, signals[actual], urdf, prefix.strip("/"))
     _send_events(rec, rr, prefix, event_rows(events))
     if wall_series:
         _send_wall_series(rec, rr, prefix, wall_series)
+
+
+def _signal_chunks(trace: "Trace | Mapping[str, np.ndarray]", signals: Mapping[str, np.ndarray],
+                   rows: int) -> Iterator[Mapping[str, np.ndarray]]:
+    """The trace's signals over consecutive periods, `rows` at a time: a Trace's chunks (read from
+    its file if it spilled), a mapping's arrays sliced."""
+    if not isinstance(trace, Mapping):
+        yield from trace.chunks(rows)
+        return
+    for start in range(0, len(signals["t"]), rows):
+        yield {name: values[start:start + rows] for name, values in signals.items()}
+
+
+def _recorded(trace: "Trace | Mapping[str, np.ndarray]", arm: Arm, what: str) -> tuple[
+        dict[str, np.ndarray], ArmExtent | None, Chunks]:
+    """(the trace's signals, the arm's extent, what gives its chunks with their poses). A trace of
+    one chunk has its poses computed once; a longer one twice: for the extent, then chunk by chunk
+    as they are sent (they are never all held)."""
+    signals = trace_signals(trace)
+    _check(signals, what)
+    if arm is None:
+        return signals, None, lambda: ((chunk, {}) for chunk in _signal_chunks(trace, signals, _ROWS_PER_CHUNK))
+    if isinstance(arm, Mapping) or len(signals["t"]) <= _ROWS_PER_CHUNK:
+        poses = _poses(signals, arm, what)
+
+        def chunks():
+            for start, chunk in zip(range(0, len(signals["t"]), _ROWS_PER_CHUNK),
+                                    _signal_chunks(trace, signals, _ROWS_PER_CHUNK)):
+                yield chunk, {pose: points[start:start + _ROWS_PER_CHUNK] for pose, points in poses.items()}
+
+        return signals, arm_extent(poses), chunks
+
+    def chunks():
+        for chunk in _signal_chunks(trace, signals, _ROWS_PER_CHUNK):
+            yield chunk, _poses(chunk, arm, what)
+
+    extents = [arm_extent(poses) for _, poses in chunks()]
+    extent = None if None in extents else ArmExtent(all(e.planar for e in extents), max(e.reach_m for e in extents))
+    return signals, extent, chunks
 
 
 def _draws_urdf(urdf: UrdfArm | None, poses: Mapping[str, np.ndarray], planar: bool) -> bool:
@@ -188,13 +240,10 @@ def log_run(trace: "Trace | Mapping[str, np.ndarray]", events: Sequence[Event] =
     writes on its own threads."""
     import rerun as rr
 
-    signals = trace_signals(trace)
-    _check(signals, "log_run")
-    poses = {} if arm is None else _poses(signals, arm, "log_run")
-    extent = arm_extent(poses)
+    signals, extent, chunks = _recorded(trace, arm, "log_run")
 
     def log(rec) -> None:
-        _log_one(rec, rr, "", signals, events, poses, extent is not None and extent.planar, wall_series,
+        _log_one(rec, rr, "", chunks, events, extent is not None and extent.planar, wall_series,
                  series_colors(signals), urdf=urdf)
 
     def blueprint():
@@ -217,15 +266,11 @@ def log_comparison(runs: Mapping[str, tuple["Trace | Mapping[str, np.ndarray]", 
 
     if not runs:
         raise ValueError("no runs to compare")
-    signals_by_controller = {name: trace_signals(trace) for name, (trace, _) in runs.items()}
-    poses_by_controller: dict[str, dict[str, np.ndarray]] = {}
-    for name, signals in signals_by_controller.items():
-        _check(signals, f"log_comparison: {name}")
-        if arm is not None:
-            poses_by_controller[name] = _poses(signals, arm[name] if isinstance(arm, Mapping) else arm,
-                                               f"log_comparison: {name}")
-    extents = [arm_extent(poses) for poses in poses_by_controller.values()]
-    extent = None if not extents or None in extents else ArmExtent(
+    recorded = {name: _recorded(trace, None if arm is None else arm[name] if isinstance(arm, Mapping) else arm,
+                                f"log_comparison: {name}") for name, (trace, _) in runs.items()}
+    signals_by_controller = {name: signals for name, (signals, _, _) in recorded.items()}
+    extents = [extent for _, extent, _ in recorded.values()]
+    extent = None if arm is None or None in extents else ArmExtent(
         all(e.planar for e in extents), max(e.reach_m for e in extents))
     if extent is not None and not extent.planar and urdf is not None:
         extent = dataclasses.replace(extent, urdf_paths=tuple(f"{urdf_root(urdf, name)}/**" for name in runs))
@@ -237,7 +282,7 @@ def log_comparison(runs: Mapping[str, tuple["Trace | Mapping[str, np.ndarray]", 
             colors = series_colors(signals) | {(signal, label): color for figure in COMPARISON_FIGURES
                                                for signal in figure.signals if signal in signals
                                                for label in component_labels(signal, signals[signal])}
-            _log_one(rec, rr, f"/{name}", signals, events, poses_by_controller.get(name, {}),
+            _log_one(rec, rr, f"/{name}", recorded[name][2], events,
                      extent is not None and extent.planar, None, colors, name_prefix=f"{name} ",
                      arm_color=(*color, 255), urdf=urdf)
 
@@ -252,7 +297,9 @@ def log_comparison(runs: Mapping[str, tuple["Trace | Mapping[str, np.ndarray]", 
 def run_recording(run: "CompletedRun", to: str | os.PathLike) -> dict[str, Any]:
     """log_run's arguments for a CompletedRun recorded to `to`, the arm from the scenario's nominal
     model (see with_arm_poses for a process that cannot take the model)."""
-    return dict(trace=run.result.trace.signals, events=list(run.result.events), to=to, scenario=run.scenario.name,
+    trace = run.result.trace  # a spilled Trace goes itself (read in chunks from its file), else its signals
+    return dict(trace=trace if getattr(trace, "spilled", False) else trace.signals, events=list(run.result.events), to=to,
+                scenario=run.scenario.name,
                 controller=run.controller, arm=_joint_positions(run), urdf=urdf_arm(run.scenario.model),
                 wall_series=run.wall_series)
 

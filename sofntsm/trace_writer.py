@@ -7,12 +7,17 @@ Forked rather than started afresh: a fresh interpreter would import numpy and th
 two processes importing at once slow each other down (measured here: a fresh child cost a
 `sofntsm run --bus direct` +13 %, a forked one +5 %). One multiprocessing Process of the "fork"
 context and a Pipe (rather than a one-worker ProcessPoolExecutor, which cannot end a worker in the
-middle of a job before Python 3.14). POSIX only; FORK_AVAILABLE says whether this platform has it."""
+middle of a job before Python 3.14). POSIX only; FORK_AVAILABLE says whether this platform has it.
+
+A long run's trace, spilled to an unlinked file (core.trace), goes over as the Trace without its rows
+and the file's descriptor after it (multiprocessing.reduction.send_handle over the Pipe's socket):
+the child reads the rows from the file a chunk at a time, so neither process copies them."""
 
 from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import multiprocessing.reduction
 import pickle
 import signal
 import threading
@@ -75,7 +80,8 @@ class ForkedTraceWriter:
 
         if run.result.trace.length == 0:
             return self._send(None, None)
-        return self._send(to, ("run", run_recording(run, str(to))))
+        spill_fd = run.result.trace.spill_fileno() if getattr(run.result.trace, "spilled", False) else None
+        return self._send(to, ("run", run_recording(run, str(to))), spill_fd)
 
     def send_comparison(self, runs, to: Path) -> Callable[[], None]:
         """The controllers' CompletedRuns of one scenario as one recording at `to` (log_comparison)."""
@@ -83,22 +89,27 @@ class ForkedTraceWriter:
 
         return self._send(to, ("comparison", comparison_recording(runs, str(to))))
 
-    def _send(self, to: Path | None, job: tuple[str, dict] | None) -> Callable[[], None]:
+    def _send(self, to: Path | None, job: tuple[str, dict] | None, spill_fd: int | None = None) -> Callable[[], None]:
+        """job: (kind, arguments); spill_fd: the descriptor of the spilled trace among them, sent after."""
         self._to = None if to is None else Path(to)
+        job = None if job is None else (*job, spill_fd is not None)
         try:  # the nominal model goes along to draw the arm in the child, if it pickles
             payload = pickle.dumps(job, protocol=pickle.HIGHEST_PROTOCOL)
         except (pickle.PicklingError, TypeError, AttributeError):
             from sofntsm.rerun_log import with_arm_poses
 
-            payload = pickle.dumps((job[0], with_arm_poses(*job)), protocol=pickle.HIGHEST_PROTOCOL)
+            payload = pickle.dumps((job[0], with_arm_poses(*job[:2]), job[2]), protocol=pickle.HIGHEST_PROTOCOL)
         # From a thread: the child may still be importing rerun, and a pipe holds 64 kB of the ~2 MB job
-        self._feeder = threading.Thread(target=self._feed, args=(payload,), name="trace-writer-feed", daemon=True)
+        self._feeder = threading.Thread(target=self._feed, args=(payload, spill_fd), name="trace-writer-feed",
+                                        daemon=True)
         self._feeder.start()
         return self.wait
 
-    def _feed(self, payload: bytes) -> None:
+    def _feed(self, payload: bytes, spill_fd: int | None = None) -> None:
         with contextlib.suppress(OSError):  # the child is gone: wait() reports what it said
             self._jobs.send_bytes(payload)
+            if spill_fd is not None:
+                multiprocessing.reduction.send_handle(self._jobs, spill_fd, self._child.pid)
 
     def wait(self) -> None:
         """Until the child has written the trace; TraceWriterError with its message if it could not."""
@@ -147,7 +158,9 @@ def _write_trace(jobs) -> None:
 
         job = pickle.loads(jobs.recv_bytes())
         if job is not None:
-            kind, arguments = job
+            kind, arguments, with_spill = job
+            if with_spill:
+                arguments["trace"].attach_spill(multiprocessing.reduction.recv_handle(jobs))
             {"run": log_run, "comparison": log_comparison}[kind](**arguments)
         answer = None
     except EOFError:  # the parent went away before sending

@@ -136,20 +136,39 @@ def test_a_spill_file_has_no_name_and_a_killed_run_leaves_nothing(tmp_path):
     assert listed == [] and os.listdir(folder) == []
 
 
-def _rss_anon_bytes():
-    with open("/proc/self/status") as status:
-        return next(int(line.split()[1]) * 1024 for line in status if line.startswith("RssAnon:"))
+_GROWTH_SCRIPT = """
+import sys
+sys.path.insert(0, {root!r})
+from pathlib import Path
+from core.metrics import trace_metrics
+from core.trace import Trace
+LAYOUT = {layout!r}
+n, budget, folder = int(sys.argv[1]), int(sys.argv[2]), Path(sys.argv[3])
+trace = Trace(n, memory_budget_bytes=budget, spill_folder=folder)
+trace.declare(LAYOUT)
+row = [0.5] * {width}
+for k in range(n):
+    row[0] = k * 1e-3
+    trace.record_row(k, row)
+trace_metrics(trace)
+trace.write_csv(folder / "trace.csv")
+trace.write_npz(folder / "trace.npz")
+with open("/proc/self/status") as status:  # the peak resident set, every kind of page
+    print(next(int(line.split()[1]) * 1024 for line in status if line.startswith("VmHWM:")))
+"""
+
+
+def peak_rss_bytes(n, budget, folder):
+    script = _GROWTH_SCRIPT.format(root=str(Path(__file__).resolve().parents[2]), layout=LAYOUT, width=WIDTH)
+    done = subprocess.run([sys.executable, "-c", script, str(n), str(budget), str(folder)], capture_output=True,
+                          text=True, check=True)
+    return int(done.stdout)
 
 
 def test_a_spilled_trace_does_not_grow_in_memory_with_its_length(tmp_path):
-    n, row = 200_000, [0.5] * WIDTH  # 19 MB of trace
-    trace = Trace(n, memory_budget_bytes=0, spill_folder=tmp_path)
-    trace.declare(LAYOUT)
-    before = _rss_anon_bytes()
-    for k in range(n):
-        row[0] = k * 1e-3
-        trace.record_row(k, row)
-    trace.write_csv(tmp_path / "trace.csv")
-    trace_metrics(trace)
-    grown = _rss_anon_bytes() - before
-    assert grown < n * WIDTH * 8 / 4, f"{grown / 1e6:.1f} MB more for a {n * WIDTH * 8 / 1e6:.1f} MB trace"
+    short, long = 100_000, 400_000  # both longer than a chunk of the metrics and of trace.npz
+    trace_growth = (long - short) * WIDTH * 8  # 29 MB: what a trace in memory grows by
+    in_memory = peak_rss_bytes(long, 10**10, tmp_path) - peak_rss_bytes(short, 10**10, tmp_path)
+    spilled = peak_rss_bytes(long, 0, tmp_path) - peak_rss_bytes(short, 0, tmp_path)
+    assert in_memory > 0.9 * trace_growth  # the measurement sees a trace's growth where there is one
+    assert spilled < 0.2 * trace_growth, f"{spilled / 1e6:.1f} MB more for {trace_growth / 1e6:.1f} MB more trace"
