@@ -3,14 +3,22 @@ run whose trace would exceed a memory budget, on disk.
 
 Up to TRACE_MEMORY_BUDGET_BYTES (n_steps x floats per period x 8 bytes) the trace is one float64 array
 in memory, as fast as it gets (record_row packs a row into it) and nothing else to manage. Above it
-(at 1 kHz and 41 floats per period, beyond ~13 min of run) the rows go to a column-major spill file
-(core.trace_spill: unlinked, so nothing is left behind on a crash or SIGKILL) in blocks of
-SPILL_BLOCK_ROWS, so the run's memory stays that block: a 1 h run at 1 kHz would otherwise hold
-1.2 GB of trace. float64 is kept either way: trace.csv prints each value's repr, and a run's outputs
-do not depend on its length. Whatever reads a long trace reads it in chunks (chunks(): the metrics,
-trace.csv, trace.npz, the Rerun recording), so no consumer holds the whole run either; `signals`
-still gives every signal whole, memory-mapped from the file in the spill case (pages read as touched,
-file-backed and reclaimable, not the process's own memory).
+(at 1 kHz and 41 floats per period, runs longer than ~3.4 min) the rows go in blocks of
+SPILL_BLOCK_ROWS to a spill file (core.trace_spill), so that the run holds one block, not the 1.2 GB
+a 1 h run's trace is at 1 kHz. The design's reasons:
+- float64 either way: trace.csv prints each value's repr, and a run's outputs must not depend on
+  where its trace was kept (a spilled run's trace.csv, trace.npz and metrics.json are those of the
+  same run in memory, byte for byte);
+- an unlinked temporary file in TMPDIR, not a file in the run folder: the trace exists before its
+  folder is staged, and an unlinked file is freed by the kernel however the process ends (SIGKILL
+  included), never left behind;
+- column-major, read with pread into small arrays (chunks()) rather than memory-mapped: a column
+  is one contiguous read, and what a reader costs is the chunk it holds, not mapped pages that
+  count in the process's resident set until the kernel drops them;
+- every consumer of a long trace reads it in chunks (the metrics, trace.csv, trace.npz, the Rerun
+  recording in the forked child, which reads the same file through its descriptor), so none holds
+  the run whole either. `signals` still gives every signal whole, memory-mapped from the file when
+  spilled (for callers that look at a few samples; touching it all maps it all, file-backed).
 """
 
 from __future__ import annotations
@@ -35,7 +43,9 @@ Layout = Mapping[str, Shape]  # signals by name in the order of their values in 
 
 _CSV_ROWS_PER_CHUNK = 4096  # rows formatted at a time: writing a long trace costs no more memory than this
 _NPZ_ROWS_PER_CHUNK = 1 << 16  # rows of one signal written to trace.npz at a time
-TRACE_MEMORY_BUDGET_BYTES = 256 * 1024**2  # a trace larger than this is spilled to disk
+# a trace larger than this is spilled to disk. Small enough that a trace just under it, with its copy
+# for the .rrd child (sofntsm.trace_writer pickles a trace in memory), costs a few hundred MB at most
+TRACE_MEMORY_BUDGET_BYTES = 64 * 1024**2
 SPILL_BLOCK_ROWS = 4096  # periods kept in memory between two writes to the spill file
 Columns = Mapping[str, tuple[int, int, Shape]]  # name -> (first column, width, shape)
 

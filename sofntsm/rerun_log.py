@@ -160,6 +160,8 @@ Chunks = Callable[[], Iterator[tuple[Mapping[str, np.ndarray], Mapping[str, np.n
 def _log_one(rec, rr, prefix: str, chunks: Chunks, events: Sequence[Event], planar: bool, wall_series, colors,
              name_prefix: str = "", arm_color=ARM_COLOR, urdf: UrdfArm | None = None) -> None:
     for k, (signals, poses) in enumerate(chunks()):
+        if k:  # the chunk before written out first: Rerun's queue would otherwise hold the run
+            rec.flush()
         t = rr.TimeColumn(TIMELINE, duration=_ns(signals["t"]))
         _send_signals(rec, rr, prefix, t, signals, colors, name_prefix, static=k == 0)
         _send_arm(rec, rr, prefix, t, poses, planar, arm_color, static=k == 0)
