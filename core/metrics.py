@@ -7,6 +7,11 @@ commanded `tau`; RunMetrics.isv_signal says which. Peak |τ| and chattering are 
 Integrals use the trapezoid rule on the samples. A torque held constant over each control period
 (zero-order hold) would be integrated exactly by the left rectangle rule instead; the two differ by
 O(dt) per torque jump, which is below the precision the paper's table reports.
+
+A trace's indices are accumulated over chunks of _ROWS_PER_CHUNK periods (trace_metrics), so that a
+long run's metrics cost one chunk, whether its trace is in memory or spilled to disk (core.trace).
+A run of one chunk (up to ~65 s at 1 kHz) gets exactly numpy's whole-array sums; a longer one the
+sum of its chunks' sums, which differs from those in the last bits only, the same in memory or spilled.
 """
 
 from __future__ import annotations
