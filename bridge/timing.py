@@ -8,6 +8,7 @@ period, "RPDOs" the master's command frames."""
 from __future__ import annotations
 
 import gc
+from array import array
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -66,11 +67,13 @@ class CycleTimes:
     TPDO of that SYNC arrived, when the RPDOs went out; and (real time) every SYNC seen, for the
     period jitter."""
 
+    # array("d"), not lists: 8 bytes a time instead of a float object's 32 (a 1 h lockstep run at
+    # 1 kHz kept ~330 MB of these)
     period_s: float
-    sync_seen: list[float] = field(default_factory=list)  # real time: every SYNC, served or not
-    sync: list[float] = field(default_factory=list)
-    tpdos_in: list[float] = field(default_factory=list)
-    rpdos_out: list[float] = field(default_factory=list)
+    sync_seen: array = field(default_factory=lambda: array("d"))  # real time: every SYNC, served or not
+    sync: array = field(default_factory=lambda: array("d"))
+    tpdos_in: array = field(default_factory=lambda: array("d"))
+    rpdos_out: array = field(default_factory=lambda: array("d"))
     skipped_cycles: int = 0  # real time: SYNC periods the master had no time to serve
     late_tpdos: int = 0  # real time: TPDOs that came after a later SYNC (the drive answered late)
 
