@@ -133,7 +133,7 @@ def control_command(args: argparse.Namespace) -> int:
     controller = args.controller or scenario.controller
     out_dir = args.out or Path("runs") / scenario.name / f"{controller}-bus"
     check_outputs(args, out_dir)
-    check_run_length(scenario, args)
+    check_run_length(scenario, args, out_dir=out_dir)
     traced = tracing(args)
     with trace_writer(traced, args.rerun, args.mode) as background:  # forked before the bus is opened
         run = _control(args, spec, scenario, config, controller)

@@ -172,16 +172,36 @@ def load_run_scenario(args: argparse.Namespace):
 
 
 TRACE_BYTES_PER_PERIOD = (3000, 1500)  # (fixed, per joint): a trace's peak memory a period, written out (measured)
+# A period's bytes on disk, per trace column: the spill file (core.trace, above its memory budget), trace.npz,
+# trace.csv and trace.rrd (measured on a 1 h paper run: 8, 8, 19 and 21 bytes), and the columns of a trace
+# (fixed, per joint: 41 for the paper's two joints with SOFNTSM)
+SPILL_BYTES, OUTPUT_BYTES, RRD_BYTES = 8, 8 + 20, 22
+TRACE_COLUMNS = (5, 18)
 
 
 def physical_memory_bytes() -> int:
     return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
 
 
-def check_run_length(scenario, args: argparse.Namespace, traces: int = 1) -> None:
-    """At least one control period, and traces (one a controller) that fit in this machine's memory:
-    refused before anything runs, naming --duration or the scenario's duration_s."""
+def _free_bytes(path: Path) -> tuple[int, Path]:
+    """Free bytes on the file system of path's nearest existing folder, and that folder."""
+    import shutil
+
+    path = Path(path).absolute()
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return shutil.disk_usage(path).free, path
+
+
+def check_run_length(scenario, args: argparse.Namespace, traces: int = 1, out_dir: Path | None = None) -> None:
+    """At least one control period; traces that fit: one trace spills to disk past its memory budget
+    (core.trace), so it is checked against the free disk of TMPDIR and of out_dir (its files);
+    a comparison's several traces go whole to its recording, so they are checked against memory.
+    Refused before anything runs, naming --duration or the scenario's duration_s."""
+    import tempfile
+
     from core.scenario import ScenarioError
+    from core.trace import TRACE_MEMORY_BUDGET_BYTES
 
     duration = getattr(args, "duration", None)
     def refuse(problem: str):
@@ -195,11 +215,31 @@ def check_run_length(scenario, args: argparse.Namespace, traces: int = 1) -> Non
     fixed, per_joint = TRACE_BYTES_PER_PERIOD
     needed = traces * n_steps * (fixed + per_joint * scenario.n_joints)
     available = physical_memory_bytes()
-    if needed > available:
+    if traces > 1 and needed > available:
         raise refuse(f"{n_steps} periods of {scenario.period_s:g} s need about {needed / 2**30:.3g} GiB for "
-                     f"{'the trace' if traces == 1 else f'{traces} traces'} "
-                     f"(~{needed // (traces * n_steps)} bytes a period), more than this machine's "
+                     f"{traces} traces (~{needed // (traces * n_steps)} bytes a period), more than this machine's "
                      f"{available / 2**30:.3g} GiB of memory")
+    columns = TRACE_COLUMNS[0] + TRACE_COLUMNS[1] * scenario.n_joints
+    spill = n_steps * columns * SPILL_BYTES
+    need: dict[Path, tuple[int, int, list[str]]] = {}  # folder: (free, bytes, what)
+    for path, size, what in (
+            (Path(tempfile.gettempdir()), spill if spill > TRACE_MEMORY_BUDGET_BYTES else 0, "the trace's spill file"),
+            (out_dir, traces * n_steps * columns * (OUTPUT_BYTES + (0 if args_rerun_none(args) else RRD_BYTES)),
+             "the run's files")):
+        if path is None or size == 0:
+            continue
+        free, folder = _free_bytes(path)
+        key = folder.stat().st_dev
+        have, total, names = need.get(key, (free, 0, []))
+        need[key] = (have, total + size, names + [f"{what} ({size / 2**30:.3g} GiB)"])
+    for free, total, names in need.values():
+        if total > free:
+            raise refuse(f"{n_steps} periods of {scenario.period_s:g} s need about {total / 2**30:.3g} GiB of disk "
+                         f"for {' and '.join(names)}, more than the {free / 2**30:.3g} GiB free there")
+
+
+def args_rerun_none(args: argparse.Namespace) -> bool:
+    return getattr(args, "rerun", None) == "none"
 
 
 def bus_argument(text: str):

@@ -48,7 +48,7 @@ def run_command(args: argparse.Namespace) -> int:
     controller = args.controller or scenario.controller
     out_dir = args.out or Path("runs") / scenario.name / controller
     check_outputs(args, out_dir)
-    check_run_length(scenario, args)
+    check_run_length(scenario, args, out_dir=out_dir)
     traced = tracing(args)
     with trace_writer(traced, args.rerun, args.mode) as background:
         bar, on_step = progress(scenario.n_steps, f"{scenario.name}/{controller}")
@@ -72,7 +72,7 @@ def compare_command(args: argparse.Namespace) -> int:
     controllers = args.controllers or list(PAPER_CONTROLLERS)
     out_dir = args.out or Path("runs") / scenario.name / "compare"
     check_outputs(args, out_dir)
-    check_run_length(scenario, args, traces=len(controllers))
+    check_run_length(scenario, args, traces=len(controllers), out_dir=out_dir)
     runs = {}
     traced = tracing(args)
     with trace_writer(traced, args.rerun, args.mode) as background:

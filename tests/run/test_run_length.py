@@ -1,8 +1,10 @@
-"""A run's length is checked before anything runs: at least one control period, and a trace that
-fits in this machine's memory (exit 2, one line naming --duration or scenario.duration_s)."""
+"""A run's length is checked before anything runs: at least one control period, a trace and files that
+fit on the disk (one trace spills past its memory budget), a comparison's traces that fit in this
+machine's memory (exit 2, one line naming --duration or scenario.duration_s)."""
 
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +14,10 @@ import pytest
 PAPER = (Path(__file__).parents[2] / "scenarios" / "paper.toml").resolve()
 EXIT_BAD_INPUT = 2
 MEMORY_GIB = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
+
+
+def free_gib(path) -> float:
+    return shutil.disk_usage(path).free / 2**30
 
 
 def sofntsm(*args: str) -> subprocess.CompletedProcess:
@@ -49,21 +55,39 @@ def test_a_scenario_shorter_than_one_period_names_its_key(tmp_path):
 
 @pytest.mark.parametrize("duration", ["1e9", "1e6"])
 @pytest.mark.parametrize("bus", ["direct", "virtual"])
-def test_a_trace_that_would_not_fit_in_memory_is_refused_with_its_numbers(tmp_path, duration, bus):
+def test_a_run_whose_files_would_not_fit_on_the_disk_is_refused_with_its_numbers(tmp_path, duration, bus):
     result = sofntsm("run", str(PAPER), "--bus", bus, "--duration", duration, "--out", str(tmp_path / "out"),
                      "--rerun", "none")
     line = refused_line(result)
     periods = round(float(duration) / 1e-3)
-    match = re.search(rf"{periods} periods of 0.001 s need about ([0-9.e+]+) GiB for the trace .*than this "
-                      rf"machine's ([0-9.e+]+) GiB of memory", line)
+    match = re.search(rf"{periods} periods of 0.001 s need about ([0-9.e+]+) GiB of disk for .*the run's files "
+                      rf".*, more than the ([0-9.e+]+) GiB free there", line)
     assert match, line
-    assert float(match[1]) > float(match[2]) == pytest.approx(MEMORY_GIB, rel=1e-2)
+    assert float(match[1]) > float(match[2]) == pytest.approx(free_gib(tmp_path), rel=1e-2)
     assert not (tmp_path / "out").exists()
 
 
-def test_a_scenario_file_too_long_for_memory_names_its_key(tmp_path):
-    too_long_s = 1e-3 * 2 * MEMORY_GIB * 2**30 / 1000  # twice the memory at a generous 1000 bytes a period
+def test_an_hour_at_1_khz_is_not_refused_for_memory(tmp_path, monkeypatch):
+    """The trace spills to disk past its budget: an hour's run is checked against the disk only
+    (the same check refused it on a machine with less than ~22 GiB of memory)."""
+    import argparse
+
+    from core.scenario import load_scenario
+    from sofntsm import cli_common
+
+    monkeypatch.setattr(cli_common, "physical_memory_bytes", lambda: 2**30)  # a 1 GiB machine
+    scenario = load_scenario(PAPER).with_duration(3600.0)
+    args = argparse.Namespace(duration=3600.0, rerun="none")
+    if free_gib(tmp_path) < 10:
+        pytest.skip(f"{free_gib(tmp_path):.3g} GiB free in {tmp_path}: an hour's files need about 4 GiB with margin")
+    cli_common.check_run_length(scenario, args, out_dir=tmp_path / "out")  # no refusal
+    with pytest.raises(cli_common.CommandError, match="GiB of memory"):
+        cli_common.check_run_length(scenario, args, traces=4, out_dir=tmp_path / "out")  # a comparison's traces
+
+
+def test_a_scenario_file_too_long_for_the_disk_names_its_key(tmp_path):
+    too_long_s = 1e-3 * 2 * free_gib(tmp_path) * 2**30 / 1000  # twice the free disk at 1000 bytes a period
     scenario = tmp_path / "long.toml"
     scenario.write_text(f'include = "{PAPER}"\n[scenario]\nduration_s = {too_long_s}\n')
     line = refused_line(sofntsm("run", str(scenario), "--bus", "direct", "--out", str(tmp_path / "out")))
-    assert f"{scenario}: scenario.duration_s: " in line and "of memory" in line
+    assert f"{scenario}: scenario.duration_s: " in line and "of disk" in line
