@@ -149,35 +149,6 @@ class TwoLinkArm:
             a * c2 * qd2 * qd1 * qd1 + two_a * s2 * qd1 * qdd1 - gravity12_rate,  # dh2/dt
         )
 
-    def M(self, q: np.ndarray) -> np.ndarray:
-        m11, m12, m22 = self._inertia(math.cos(q[1]))
-        return np.array([[m11, m12], [m12, m22]])
-
-    def C(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-        a_s2 = self.m2 * self.l1 * self.l2 * math.sin(q[1])
-        qd1, qd2 = float(qdot[0]), float(qdot[1])
-        return np.array([[-a_s2 * qd2, -a_s2 * (qd1 + qd2)], [a_s2 * qd1, 0.0]])
-
-    def G(self, q: np.ndarray) -> np.ndarray:
-        return np.array(self._gravity(math.cos(q[0]), math.cos(q[0] + q[1])))
-
-    def h(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-        q1, q2, qd1, qd2 = float(q[0]), float(q[1]), float(qdot[0]), float(qdot[1])
-        c1, c2 = self._coriolis_times_qdot(math.sin(q2), qd1, qd2)
-        g1, g2 = self._gravity(math.cos(q1), math.cos(q1 + q2))
-        return np.array([c1 + g1, c2 + g2])
-
-    def M_dot(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-        md11, md12, md22 = self._inertia_rate(math.sin(q[1]), float(qdot[1]))
-        return np.array([[md11, md12], [md12, md22]])
-
-    def h_dot(self, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray) -> np.ndarray:
-        q1, q2 = float(q[0]), float(q[1])
-        return np.array(self._bias_rate(
-            math.sin(q1), math.cos(q2), math.sin(q2), math.sin(q1 + q2),
-            float(qdot[0]), float(qdot[1]), float(qddot[0]), float(qddot[1]),
-        ))
-
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
         """Base (joint 1), elbow (joint 2) and tip (m2) for q (2,) or samples (m, 2), m: (3, 3) or
         (m, 3, 3), in the arm's plane (z = 0), x along q = 0, q1 from the x-axis, q2 relative to link 1."""
