@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple, Protocol
 
 import numpy as np
@@ -30,6 +31,6 @@ class FloatSamples(Protocol):
     """An optional capability of a Reference: its samples as plain floats, which spares a
     controller numpy's per-call cost (core.loop.GridReference offers it)."""
 
-    def sample_floats(self, t: float) -> tuple[list[float], list[float], list[float], list[float]]:
-        """(q, qd, qdd, qddd) at time t (s), each one float per joint; the lists are not to be changed."""
+    def sample_floats(self, t: float) -> tuple[Sequence[float], Sequence[float], Sequence[float], Sequence[float]]:
+        """(q, qd, qdd, qddd) at time t (s), each one float per joint (GridReference: tuples); not to be changed."""
         ...
