@@ -172,9 +172,9 @@ def load_run_scenario(args: argparse.Namespace):
 
 
 TRACE_BYTES_PER_PERIOD = (3000, 1500)  # (fixed, per joint): a trace's peak memory a period, written out (measured)
-# A period's bytes on disk, per trace column: the spill file (core.trace, above its memory budget), trace.npz,
-# trace.csv and trace.rrd (measured on a 1 h paper run: 8, 8, 19 and 21 bytes), and the columns of a trace
-# (fixed, per joint: 41 for the paper's two joints with SOFNTSM)
+# A period's bytes on disk, per trace column: the spill file (core.trace, above its memory budget), trace.npz
+# with trace.csv, and trace.rrd (measured on a 1 h paper run: 8, 8 + 19 and 21 bytes; rounded up), and the
+# columns of a trace (fixed, per joint: 41 for the paper's two joints with SOFNTSM)
 SPILL_BYTES, OUTPUT_BYTES, RRD_BYTES = 8, 8 + 20, 22
 TRACE_COLUMNS = (5, 18)
 
@@ -183,14 +183,15 @@ def physical_memory_bytes() -> int:
     return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
 
 
-def _free_bytes(path: Path) -> tuple[int, Path]:
-    """Free bytes on the file system of path's nearest existing folder, and that folder."""
+def _file_system(path: Path) -> tuple[int, int]:
+    """(device id, free bytes) of the file system path is on or, where it does not exist yet, its
+    nearest existing folder is on."""
     import shutil
 
     path = Path(path).absolute()
     while not path.exists() and path != path.parent:
         path = path.parent
-    return shutil.disk_usage(path).free, path
+    return path.stat().st_dev, shutil.disk_usage(path).free
 
 
 def check_run_length(scenario, args: argparse.Namespace, traces: int = 1, out_dir: Path | None = None) -> None:
@@ -221,25 +222,20 @@ def check_run_length(scenario, args: argparse.Namespace, traces: int = 1, out_di
                      f"{available / 2**30:.3g} GiB of memory")
     columns = TRACE_COLUMNS[0] + TRACE_COLUMNS[1] * scenario.n_joints
     spill = n_steps * columns * SPILL_BYTES
-    need: dict[Path, tuple[int, int, list[str]]] = {}  # folder: (free, bytes, what)
+    rrd = 0 if getattr(args, "rerun", None) == "none" else RRD_BYTES
+    wanted: dict[int, tuple[int, int, list[str]]] = {}  # file system: (free bytes, bytes wanted, for what)
     for path, size, what in (
             (Path(tempfile.gettempdir()), spill if spill > TRACE_MEMORY_BUDGET_BYTES else 0, "the trace's spill file"),
-            (out_dir, traces * n_steps * columns * (OUTPUT_BYTES + (0 if args_rerun_none(args) else RRD_BYTES)),
-             "the run's files")):
+            (out_dir, traces * n_steps * columns * (OUTPUT_BYTES + rrd), "the run's files")):
         if path is None or size == 0:
             continue
-        free, folder = _free_bytes(path)
-        key = folder.stat().st_dev
-        have, total, names = need.get(key, (free, 0, []))
-        need[key] = (have, total + size, names + [f"{what} ({size / 2**30:.3g} GiB)"])
-    for free, total, names in need.values():
+        device, free = _file_system(path)
+        _, total, names = wanted.get(device, (free, 0, []))
+        wanted[device] = (free, total + size, [*names, f"{what} ({size / 2**30:.3g} GiB)"])
+    for free, total, names in wanted.values():
         if total > free:
             raise refuse(f"{n_steps} periods of {scenario.period_s:g} s need about {total / 2**30:.3g} GiB of disk "
                          f"for {' and '.join(names)}, more than the {free / 2**30:.3g} GiB free there")
-
-
-def args_rerun_none(args: argparse.Namespace) -> bool:
-    return getattr(args, "rerun", None) == "none"
 
 
 def bus_argument(text: str):
