@@ -189,7 +189,7 @@ def run_loop(controller: Controller, hardware: HardwareInterface, reference: Ref
     signals = _SignalSource(controller, "signals", "signal_layout", "signal_row")
     desired_at = _float_samples(reference)
     read, step, write, applied_of = hardware.read, controller.step, hardware.write, hardware.applied
-    hardware_values, controller_values, record_row = diagnostics.values, signals.values, trace.record_row
+    hardware_values, controller_values = diagnostics.values, signals.values
     hardware.start(t0)
     try:
         sample = hardware.read()
@@ -213,6 +213,7 @@ def run_loop(controller: Controller, hardware: HardwareInterface, reference: Ref
             if not k:
                 applied_layout = {} if applied is None else {APPLIED_TORQUE: applied.shape}
                 trace.declare({**own, **diagnostics.layout, **signals.layout, **applied_layout})
+                record_row = trace.record_row  # as declared: a trace over its memory budget binds its spilling one
             if fits and (applied is None) == (not applied_layout):
                 if applied is not None:
                     row += applied.tolist()

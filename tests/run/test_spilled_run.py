@@ -67,3 +67,20 @@ def test_a_spilled_run_writes_the_folder_of_one_in_memory(tmp_path, bus):
         np.testing.assert_array_equal(values, trace[column])
         np.testing.assert_array_equal(t_ns, np.rint(trace["t"] * 1e9).astype(np.int64))
     assert len(entity_rows(spilled / "trace.rrd", "/arm/actual")["sim_time"]) == len(trace)
+
+
+def test_a_spilled_run_records_its_rows_flat_as_one_in_memory(monkeypatch):
+    """The run loop takes the trace's record_row as declared: spilled, the spilling one, so every
+    period goes as a flat row and none by name (Trace.record, the slow path for signals that change)."""
+    import core.trace
+    from core.scenario import load_scenario
+    from sofntsm.run import run_direct
+
+    monkeypatch.setattr(core.trace, "TRACE_MEMORY_BUDGET_BYTES", 0)
+    monkeypatch.setattr(core.trace, "SPILL_BLOCK_ROWS", 64)
+    by_name = []
+    record = core.trace.Trace.record
+    monkeypatch.setattr(core.trace.Trace, "record", lambda self, k, values: (by_name.append(k), record(self, k, values)))
+    run = run_direct(load_scenario(PAPER).with_duration(0.3), "sofntsm")
+    assert run.result.trace.spilled and run.result.trace.length == 300
+    assert by_name == []
