@@ -77,6 +77,25 @@ class BusLayout:
     data_bitrate: int  # bit/s
 
 
+class NodeIdsPerBus:
+    """A protocol's node ids (or CAN ids) checked as its [[joints]] are read: unique per bus, as a real
+    arm reuses ids 1-3 on each of its buses (over the whole file for a [bus] file). common: the
+    generic part _common read (its "buses")."""
+
+    def __init__(self, common: dict, what: str = "node id"):
+        self.what = what
+        self._bus_of = {j: layout.name for layout in common["buses"] for j in layout.joints}
+        self._seen: dict[tuple[str, int], str] = {}  # (bus name, id) -> joint name
+
+    def add(self, key: str, joint: int, name: str, node_id: int) -> None:
+        """joint: its index in the file's [[joints]]; SpecError on key naming the other joint and the bus."""
+        bus = self._bus_of.get(joint, "")
+        other = self._seen.setdefault((bus, node_id), name)
+        if other != name:  # joint names are distinct
+            on = f" on bus {bus!r}" if bus else ""
+            raise SpecError(key, f"{self.what} {node_id} is already joint {other!r}{on}")
+
+
 _BITRATE = Annotated[int, Meta(description="CAN bit rate (FD: of the arbitration phase), one of "
                                + ", ".join(map(str, STANDARD_BITRATES)), extra={"unit": "bit/s"})]
 _MAX_LOAD = Annotated[float, Meta(ge=1, le=100, description="refuse a configuration whose worst-case bus load "

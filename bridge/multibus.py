@@ -17,6 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from bridge.protocols import DriveSetupError
 from core.events import Event
 from core.hardware import JointSample, SafeStop
 
@@ -98,8 +99,10 @@ class MultiBusMaster:
         for b, master in enumerate(self.masters):  # in turn: bringing drives up is not cyclic
             try:
                 master.start(t0)
-            except BaseException:
+            except BaseException as error:
                 self._safe_stop_quietly(f"bus {self.names[b]}: start-up failed")
+                if isinstance(error, DriveSetupError):  # its joint and node, named on their bus
+                    raise DriveSetupError(f"bus {self.names[b]}: {error}") from None
                 raise
 
     def read(self) -> JointSample:

@@ -19,7 +19,7 @@ from typing import Annotated, Any, Literal
 
 from msgspec import Meta
 
-from bridge.drive_config import DriveConfig
+from bridge.drive_config import DriveConfig, NodeIdsPerBus
 from core.spec import SpecError, SpecReader
 
 CONFIG_KEYS = ("eds", "timing")
@@ -87,7 +87,7 @@ class Cia402Config(DriveConfig):
 def read_config(common: dict, root: SpecReader, joint_entries: Sequence[tuple[str, SpecReader]]) -> Cia402Config:
     path: Path = common["path"]
     eds_path = (path.parent / root.string("eds")).resolve()
-    joints = _joints(joint_entries)
+    joints = _joints(joint_entries, NodeIdsPerBus(common))
     check_eds(eds_path, joints[0].node_id if joints else 1)
     return Cia402Config(**common, joints=joints, eds_path=eds_path, timing=_timing(root.table("timing")))
 
@@ -195,17 +195,14 @@ def _timing(spec: SpecReader) -> Timing:
     return timing
 
 
-def _joints(entries: Sequence[tuple[str, SpecReader]]) -> tuple[JointDrive, ...]:
+def _joints(entries: Sequence[tuple[str, SpecReader]], node_ids: NodeIdsPerBus) -> tuple[JointDrive, ...]:
     joints = []
-    seen: dict[int, str] = {}
     for name, entry in entries:
         joint = entry.convert(JointDrive, name=name)
-        if joint.node_id in seen:
-            raise SpecError(f"{entry.key}.node_id", f"node id {joint.node_id} is already joint {seen[joint.node_id]!r}")
+        node_ids.add(f"{entry.key}.node_id", len(joints), name, joint.node_id)
         if joint.position_min_rad >= joint.position_max_rad:
             raise SpecError(f"{entry.key}.position_max_rad", f"must exceed position_min_rad ({joint.position_min_rad}), "
                                                             f"got {joint.position_max_rad}")
-        seen[joint.node_id] = name
         joints.append(joint)
     return tuple(joints)
 

@@ -12,7 +12,7 @@ from typing import Annotated, Any, Literal
 
 from msgspec import Meta
 
-from bridge.drive_config import DriveConfig
+from bridge.drive_config import DriveConfig, NodeIdsPerBus
 from core.spec import SpecError, SpecReader
 
 CONFIG_KEYS = ("master_id", "timing", "plausibility", "simulation")
@@ -95,21 +95,19 @@ def read_config(common: dict, root: SpecReader, joint_entries: Sequence[tuple[st
     master_id = root.integer("master_id", 0, nonnegative=True)
     if master_id > STANDARD_ID_MAX:
         raise SpecError("master_id", f"must be an 11-bit CAN id (<= 0x7FF), got {master_id}")
-    joints = _joints(joint_entries, master_id)
+    joints = _joints(joint_entries, master_id, NodeIdsPerBus(common, "CAN id"))
     return MitConfig(**common, joints=joints, master_id=master_id, timing=root.table("timing").convert(Timing),
                      plausibility=root.table("plausibility").convert(Plausibility),
                      simulation=root.table("simulation").convert(Simulation))
 
 
-def _joints(entries: Sequence[tuple[str, SpecReader]], master_id: int) -> tuple[MitJoint, ...]:
-    joints, seen = [], {}
+def _joints(entries: Sequence[tuple[str, SpecReader]], master_id: int, can_ids: NodeIdsPerBus) -> tuple[MitJoint, ...]:
+    joints = []
     for name, entry in entries:
         joint = entry.convert(MitJoint, name=name)
-        if joint.can_id in seen:
-            raise SpecError(f"{entry.key}.can_id", f"CAN id {joint.can_id} is already joint {seen[joint.can_id]!r}")
+        can_ids.add(f"{entry.key}.can_id", len(joints), name, joint.can_id)
         if joint.can_id == master_id:
             raise SpecError(f"{entry.key}.can_id", f"CAN id {joint.can_id} is the master_id the drives reply on")
-        seen[joint.can_id] = name
         if (imp := joint.impedance) is not None:
             for key, value, limit in (("kp", imp.kp, joint.kp_max), ("kd", imp.kd, joint.kd_max),
                                       ("position_rad", abs(imp.position_rad), joint.p_max_rad),

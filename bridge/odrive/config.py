@@ -11,7 +11,7 @@ from typing import Annotated, Any, Literal
 
 from msgspec import Meta
 
-from bridge.drive_config import DriveConfig
+from bridge.drive_config import DriveConfig, NodeIdsPerBus
 from bridge.odrive.cansimple import NODE_ID_MAX
 from core.spec import SpecError, SpecReader
 
@@ -76,12 +76,10 @@ def read_config(common: dict, root: SpecReader, joint_entries: Sequence[tuple[st
     if timing.heartbeat_timeout_ms <= timing.heartbeat_msg_rate_ms:
         raise SpecError("timing.heartbeat_timeout_ms", f"must exceed heartbeat_msg_rate_ms "
                         f"({timing.heartbeat_msg_rate_ms}), got {timing.heartbeat_timeout_ms}")
-    joints, seen = [], {}
+    joints, node_ids = [], NodeIdsPerBus(common)
     for name, entry in joint_entries:
         joint = entry.convert(OdriveJoint, name=name)
-        if joint.node_id in seen:
-            raise SpecError(f"{entry.key}.node_id", f"node id {joint.node_id} is already joint {seen[joint.node_id]!r}")
-        seen[joint.node_id] = name
+        node_ids.add(f"{entry.key}.node_id", len(joints), name, joint.node_id)
         joints.append(joint)
     return OdriveConfig(**common, joints=tuple(joints), timing=timing)
 
