@@ -4,14 +4,16 @@ into one HardwareInterface (bridge.multibus). The multi-bus counterpart of bridg
 
 Lockstep runs each bus on a synchronous bus of its own (bridge.lockstep); channels="file" (the
 drive file's channels, e.g. socketcan:vcan0 and socketcan:vcan1) opens each bus with python-can and
-serves its drives in a thread reading it. Real time is for one bus (a CAN FD one): several buses'
-SYNC timers start as each master's start-up ends, not in step."""
+serves its drives in a thread reading it. Real time runs each bus on python-can's `virtual` (or
+its file channel), the drives in their threads: every bus's start-up first, then their SYNC tasks
+(schedules) started together (bridge.multibus), the shared plant stepping once per period."""
 
 from __future__ import annotations
 
 import dataclasses
 import uuid
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from bridge import protocols
 from bridge.bus import BusSpec, classic_view, fd_frames, open_bus
@@ -19,12 +21,15 @@ from bridge.busload import CycleLoad, check_bus_load, cycle_load
 from bridge.drive_config import DriveConfig, DriveConfigError
 from bridge.inprocess import DriveThread, InProcessBus, resolve_drive_config
 from bridge.lockstep import LockstepBus
-from bridge.multibus import MultiBusMaster
+from bridge.multibus import MultiBusMaster, joints_part
 from bridge.shared_plant import DEFAULT_WAIT_S, SharedPlant
 from bridge.timing import Mode
 from core.hardware import plant_diagnostics, plant_events
 from core.plant_setup import configure_plant
 from core.scenario import Scenario
+
+if TYPE_CHECKING:
+    from bridge.in_step_sends import InStepSends
 from plant_fmu.plant import PlantFmu
 
 
@@ -53,10 +58,6 @@ class MultiBusInProcess:
             raise ValueError("the synchronous bus is for lockstep in one process on private channels")
         self.synchronous = synchronous
         per_bus = self.config.bus_configs()
-        if mode == "realtime" and len(per_bus) > 1:
-            # each master starts its own SYNC timer as its start-up ends: the buses' periods neither
-            # start together nor stay in step, and the shared plant cannot wait for them
-            raise DriveConfigError(self.config.path, "buses", "several buses run in lockstep only, not in real time")
         self.buses = [layout for layout, _ in per_bus]
         self.loads = check_bus_loads(self.config, scenario.period_s)
         if channels == "file":
@@ -75,17 +76,20 @@ class MultiBusInProcess:
             configure_plant(self.plant, scenario)
             self.shared = SharedPlant(self.plant, scenario.measurement(), [layout.joints for layout in self.buses],
                                       [layout.name for layout in self.buses], wait_s)
+            in_step = in_step_sends(mode, self.specs)
             for b, ((layout, config), spec) in enumerate(zip(per_bus, self.specs)):
                 # real time on `virtual`: the master sees its own periodic SYNCs (bridge.inprocess)
                 master_bus = self._open(spec, config,
                                         receive_own_messages=mode == "realtime" and spec.interface == "virtual")
+                if in_step is not None:
+                    master_bus = self._buses[-1] = in_step.bus(master_bus)
                 drive_bus = self._open(spec, config)
                 drives = self.protocol.virtual_drives(drive_bus, self.shared.view(b), config,
                                                       self.shared.measurement_view(b), mode)
                 self.bus_drives.append(drives)
                 self.masters.append(self.protocol.master(
                     master_bus, config, scenario.period_s, actuation=scenario.actuation, mode=mode,
-                    torque_limit_nm=_part(scenario.torque_limit_nm, layout.joints), bus_name=layout.name))
+                    torque_limit_nm=joints_part(scenario.torque_limit_nm, layout.joints), bus_name=layout.name))
                 # a synchronous bus hands its frames to the drives as sent: FD ones as the classic frames they carry
                 thread = DriveThread(_ClassicFrames(drives) if config.fd else drives,
                                      getattr(drive_bus, "wrapped", drive_bus))
@@ -164,6 +168,16 @@ class BusDriveReports:
         self.report = {layout.name: _plain(drives.report) for layout, drives in zip(setup.buses, setup.bus_drives)}
 
 
+def in_step_sends(mode: Mode, specs) -> "InStepSends | None":
+    """Real time on several buses whose periodic sends are python-can's threads (not socketcan's
+    kernel timers): one thread sending every bus's periodic frames in step (bridge.in_step_sends)."""
+    if mode != "realtime" or len(specs) < 2 or all(spec.interface == "socketcan" for spec in specs):
+        return None
+    from bridge.in_step_sends import InStepSends
+
+    return InStepSends(len(specs))
+
+
 def check_bus_loads(config: DriveConfig, period_s: float) -> list[CycleLoad]:
     """Each bus's cyclic load (its protocol's frames of its joints), refused per bus (BusLoadError
     naming the file and the bus's key) where it exceeds the bus's max_load_percent."""
@@ -181,10 +195,6 @@ def check_bus_loads(config: DriveConfig, period_s: float) -> list[CycleLoad]:
 
 def _plain(report):
     return dataclasses.asdict(report) if dataclasses.is_dataclass(report) else report
-
-
-def _part(values, joints) -> tuple:
-    return tuple(values[j] for j in joints) if values else ()
 
 
 def in_process_setup(scenario: Scenario, drive_config: DriveConfig | str | Path | None = None,

@@ -43,11 +43,18 @@ class UnknownProtocolError(LookupError):
 
 class BusMaster(Protocol):
     """The controller side over one bus: a core.hardware.HardwareInterface (n_joints, start, read,
-    write, applied, diagnostics, events, stop) that also reports its bus traffic."""
+    write, applied, diagnostics, events, stop) that also reports its bus traffic. Its start(t0) is
+    two phases, which a composition of buses (bridge.multibus) calls apart: start_up(t0), then
+    start_cyclic(epoch) (CyclicStart below holds the order)."""
 
     times: CycleTimes  # real time: the wall-clock times of each period (bridge.timing)
-    # (the built-in masters derive from CyclicStart and PlantSideViews below: their start() ends in
-    # CyclicStart._begin_cyclic before the cyclic clocks start)
+
+    def start_up(self, t0: float) -> None:
+        """The drives found, configured and enabled; no clock of the cyclic exchange started."""
+
+    def start_cyclic(self, epoch: float) -> None:
+        """The cyclic exchange from epoch (time.monotonic() s, begin_cyclic's) on: real time, its
+        clock (a SYNC task, a wall-clock schedule) started now, its periods counted from epoch."""
 
     def report(self) -> dict:
         """Bus load, ignored frames and timing of the run so far (formatted by sofntsm.bus_report)."""
@@ -56,21 +63,27 @@ class BusMaster(Protocol):
         """stop(), then end the session with the drives."""
 
 
+def begin_cyclic(mode: str) -> float:
+    """The step between the start-up and the cyclic exchange, once for all buses: the garbage
+    collector frozen (bridge.timing.freeze_collector; in real time after a full collection, which
+    takes as long as the heap is big: 650-800 ms in a process that ran the whole test suite, time no
+    drive is to answer for; lockstep: no pause), then the epoch the cyclic exchange starts at
+    (time.monotonic()), for every master's clocks to start from."""
+    from bridge.timing import freeze_collector
+
+    freeze_collector(collect=mode == "realtime")
+    return time.monotonic()
+
+
 class CyclicStart:
-    """The step every bus master takes between its start-up and its cyclic exchange, in one place so
-    that no protocol gets its order wrong: _begin_cyclic() before any clock of the exchange is read."""
+    """One bus's start in its two phases, in one place so that no protocol gets their order wrong:
+    start_up(t0) (the protocol's), begin_cyclic, start_cyclic(epoch) (the protocol's)."""
 
     mode: str  # "lockstep" | "realtime"
 
-    def _begin_cyclic(self) -> float:
-        """The garbage collector frozen (bridge.timing.freeze_collector; in real time after a full
-        collection, which takes as long as the heap is big: 650-800 ms in a process that ran the
-        whole test suite, time no drive is to answer for; lockstep: no pause), then the time the
-        cyclic exchange starts at (time.monotonic()), for the master's clocks to start from."""
-        from bridge.timing import freeze_collector
-
-        freeze_collector(collect=self.mode == "realtime")
-        return time.monotonic()
+    def start(self, t0: float) -> None:
+        self.start_up(t0)
+        self.start_cyclic(begin_cyclic(self.mode))
 
 
 class PlantSideViews:

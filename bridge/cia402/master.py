@@ -1,6 +1,6 @@
 """Controller side: the bus master, a HardwareInterface over CiA 402 drives in cyclic synchronous torque.
 
-start() brings the drives up with canopen (SDO configuration: mode 10, cycle period 0x1006, max
+start() (start_up, then start_cyclic: bridge.protocols.CyclicStart) brings the drives up with canopen (SDO configuration: mode 10, cycle period 0x1006, max
 torque, PDO maps, heartbeat producer; NMT start; the enable sequence, with fault reset first if a
 drive is in fault). read() serves one SYNC period: in lockstep it sends the SYNC itself and waits
 for every joint's TPDOs; in real time the SYNC comes from a periodic send task (the kernel's BCM
@@ -145,7 +145,7 @@ class Cia402Master(CyclicStart, PlantSideViews, Cia402Startup, CyclicExchange, W
         self._complete_times = (0.0, 0.0)
 
     # --- start-up -------------------------------------------------------------------------------
-    def start(self, t0: float) -> None:
+    def start_up(self, t0: float) -> None:
         self.stop()
         self._reset_run_state(t0)
         listener = MessageListener(self.network)
@@ -159,7 +159,9 @@ class Cia402Master(CyclicStart, PlantSideViews, Cia402Startup, CyclicExchange, W
         self.kernel_filters = filter_to_ids(self.bus, self._wanted_ids)
         self._stopped = False
         self._started = True
-        self._cyclic_start = self._begin_cyclic()  # every clock of the cyclic exchange from here on
+
+    def start_cyclic(self, epoch: float) -> None:
+        self._cyclic_start = epoch  # every clock of the cyclic exchange from here on
         self._hb_reference = self._hb_checked = time.time()
         if self.mode == "realtime":
             # the first TPDOs get half a second (the SYNC task and the drives start up)

@@ -109,7 +109,7 @@ class MitMaster(CyclicStart, PlantSideViews):
         return self._k * self.period_s  # never accumulated: t_k = t0 + k dt, t0 = 0
 
     # --- start-up --------------------------------------------------------------------------------
-    def start(self, t0: float) -> None:
+    def start_up(self, t0: float) -> None:
         if t0 != 0.0:
             raise DriveSetupError(f"MIT-mode drives carry no time: a run over them starts at t = 0 s, not {t0!r} s")
         self.stop()
@@ -143,8 +143,9 @@ class MitMaster(CyclicStart, PlantSideViews):
             raise DriveSetupError(f"bringing up the drives on {self.bus_name} failed: {error}") from None
         self.times, self.traffic = CycleTimes(self.period_s), BusTraffic()  # the cyclic exchange's alone
         self._stopped = False
-        self._cyclic_start = self._begin_cyclic()  # before the clocks start
-        self._tick0 = time.time()
+
+    def start_cyclic(self, epoch: float) -> None:
+        self._cyclic_start = self._tick0 = epoch  # the wall-clock schedule's k = 0 (monotonic s)
 
     def _special(self, j: int, data: bytes) -> can.Message:
         return can.Message(arbitration_id=self.config.joints[j].can_id, data=data, is_extended_id=False)
@@ -164,7 +165,7 @@ class MitMaster(CyclicStart, PlantSideViews):
         q, qdot = self._check_replies(t)
         if self.mode == "realtime":
             tick = self._tick0 + self._k * self.period_s
-            if (wait := tick - time.time()) > 0:
+            if (wait := tick - time.monotonic()) > 0:
                 time.sleep(wait)
             elif -wait > self.period_s:  # behind by whole periods: the clock slips, no burst to catch up
                 self.times.skipped_cycles += int(-wait / self.period_s)

@@ -114,7 +114,7 @@ class OdriveMaster(CyclicStart, PlantSideViews, EstimateChecks):
         return self._k * self.period_s  # never accumulated: t_k = k dt (t0 = 0)
 
     # --- start-up -------------------------------------------------------------------------------
-    def start(self, t0: float) -> None:
+    def start_up(self, t0: float) -> None:
         if t0 != 0.0:
             raise ValueError(f"ODrive CANSimple carries no time: the virtual drives start the plant at t = 0, got t0 = {t0!r}")
         self.stop()
@@ -135,8 +135,9 @@ class OdriveMaster(CyclicStart, PlantSideViews, EstimateChecks):
             raise DriveSetupError(f"bringing up the drives on {self.bus_name} failed: {error}") from None
         self._stopped = False
         self._started = True
-        # before the clock starts; real time: when the next period's requests are due
-        self._cyclic_start = self._due = self._begin_cyclic()
+
+    def start_cyclic(self, epoch: float) -> None:
+        self._cyclic_start = self._due = epoch  # real time: when the first period's requests are due
 
     def _closed_loop(self, j: int) -> bool:
         return self._axis_state[j] == cs.AXIS_STATE_CLOSED_LOOP_CONTROL and self._axis_error[j] == cs.ERROR_NONE

@@ -258,10 +258,3 @@ def test_bus_and_buses_together_are_refused(tmp_path):
     path.write_text(path.read_text().replace("[timing]", "[bus]\nbitrate = 1_000_000\n\n[timing]"))
     with pytest.raises(DriveConfigError, match=r": buses: give either \[bus\] \(one bus\) or \[\[buses\]\]"):
         load_drive_config(path)
-
-
-def test_several_buses_in_real_time_are_refused_in_one_line(paper, tmp_path):
-    """Each master starts its SYNC timer as its own start-up ends: the buses would not be in step."""
-    path = over_buses(tmp_path)
-    with pytest.raises(DriveConfigError, match=r": buses: several buses run in lockstep only, not in real time$"):
-        MultiBusInProcess(paper, path, mode="realtime")
