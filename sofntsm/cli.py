@@ -21,7 +21,8 @@ IN_PROCESS_BUS_HELP = ("direct: the plant FMU called in-process; virtual: the bu
                        "(default); INTERFACE:CHANNEL: the same two over that bus. Two processes: `sofntsm drive` "
                        "and `sofntsm control`")
 SHARED_BUS_HELP = ("INTERFACE:CHANNEL, the python-can bus shared with the other side: socketcan:vcan0, udp_multicast "
-                   "(private network namespace only), virtual:NAME (within one process only)")
+                   "(private network namespace only), virtual:NAME (within one process only); none with a "
+                   "[[buses]] drive file (each bus on its channel in the file)")
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -50,7 +51,7 @@ def _bus_options(parser: argparse.ArgumentParser, in_process: bool) -> None:
         parser.add_argument("--bus", type=bus_argument, default="virtual", metavar="direct|virtual|INTERFACE:CHANNEL",
                             help=IN_PROCESS_BUS_HELP)
     else:
-        parser.add_argument("--bus", type=bus_argument, required=True, metavar="INTERFACE:CHANNEL",
+        parser.add_argument("--bus", type=bus_argument, metavar="INTERFACE:CHANNEL",
                             help=SHARED_BUS_HELP)
     parser.add_argument("--mode", choices=bus_modes(), default="lockstep",
                         help="bus runs: lockstep (simulated time, one period per SYNC, as fast as possible) or "
