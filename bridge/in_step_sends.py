@@ -33,8 +33,8 @@ class InStepSends:
         return _InStepBus(inner, self)
 
     def _add(self, task: "_Task") -> None:
-        with self._lock:
-            self._waiting.append(task)
+        with self._lock:  # a task stopped before its session began (a start that failed) waits no more
+            self._waiting = [t for t in self._waiting if not t.stopped.is_set()] + [task]
             if len(self._waiting) < self.n_buses:
                 return
             tasks, self._waiting = self._waiting, []

@@ -8,11 +8,16 @@ from __future__ import annotations
 
 import json
 import re
+import time
+import uuid
+
+import can
 
 import numpy as np
 import pytest
 
 from bridge.drive_config import load_drive_config
+from bridge.in_step_sends import InStepSends
 from bridge.multibus import MultiBusMaster
 from bridge.multibus_inprocess import MultiBusInProcess
 from bridge.timing import CycleTimes
@@ -151,3 +156,33 @@ def test_a_bus_that_cannot_catch_up_stops_every_bus_naming_it():
         composed.read()
     assert [m.stopped for m in (x, y)] == [1, 1] and reasons
     composed.close()
+
+
+def test_periodic_sends_of_two_buses_start_when_both_asked_and_stay_in_step():
+    sends, tag = InStepSends(2), uuid.uuid4().hex
+    senders = [sends.bus(can.Bus(interface="virtual", channel=f"{tag}-{b}")) for b in range(2)]
+    listeners = [can.Bus(interface="virtual", channel=f"{tag}-{b}") for b in range(2)]
+    frames = [can.Message(arbitration_id=0x080, data=bytes((n,)), is_extended_id=False) for n in (1, 2, 3)]
+    try:
+        stale = senders[1].send_periodic(frames, 0.001)  # a session's start that failed: its task stopped
+        stale.stop()
+        first = senders[0].send_periodic(frames, 0.001)
+        time.sleep(0.02)
+        assert listeners[0].recv(0.0) is None  # nothing until the other bus has asked too
+        second = senders[1].send_periodic(frames, 0.001)
+        time.sleep(0.1)
+        first.stop(), second.stop()
+        time.sleep(0.01)
+        received = [[], []]
+        for b, listener in enumerate(listeners):
+            while (msg := listener.recv(0.0)) is not None:
+                received[b].append(msg)
+    finally:
+        for bus in senders + listeners:
+            bus.shutdown()
+    n = min(len(r) for r in received)
+    assert n >= 20 and abs(len(received[0]) - len(received[1])) <= 1
+    for b in range(2):  # each bus its cycle of frames, from the first
+        assert [msg.data[0] for msg in received[b][:n]] == [k % 3 + 1 for k in range(n)]
+    skew_s = [abs(a.timestamp - b.timestamp) for a, b in zip(received[0][:n], received[1][:n])]
+    assert skew_s[0] < 0.001 and sorted(skew_s)[n // 2] < 0.00025
