@@ -11,6 +11,7 @@ its file channel), the drives in their threads: every bus's start-up first, then
 from __future__ import annotations
 
 import dataclasses
+import re
 import uuid
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -18,6 +19,7 @@ from typing import TYPE_CHECKING
 from bridge import protocols
 from bridge.bus import BusSpec, classic_view, fd_frames, open_bus
 from bridge.busload import CycleLoad, check_bus_load, cycle_load
+from bridge.canlog import CanLogRecorder
 from bridge.drive_config import DriveConfig, DriveConfigError
 from bridge.inprocess import DriveThread, InProcessBus, resolve_drive_config
 from bridge.lockstep import LockstepBus
@@ -39,11 +41,13 @@ class MultiBusInProcess:
 
     channels: "private" (a channel of their own per bus, named after the setup) or "file" (each bus
     on its [[buses]] channel, which then every bus must have); spec: the one bus of a [bus] file on
-    this channel instead. synchronous: as InProcessBus's."""
+    this channel instead. synchronous: as InProcessBus's. can_log: a candump .log file per bus,
+    FILE-BUS.log (can_log_of_bus; classic buses only)."""
 
     def __init__(self, scenario: Scenario, drive_config: DriveConfig | str | Path | None = None,
                  mode: Mode = "lockstep", plant: PlantFmu | None = None, channels: str = "private",
-                 synchronous: bool | None = None, wait_s: float = DEFAULT_WAIT_S, spec: BusSpec | None = None):
+                 synchronous: bool | None = None, wait_s: float = DEFAULT_WAIT_S, spec: BusSpec | None = None,
+                 can_log: str | Path | None = None):
         self.config = resolve_drive_config(drive_config, scenario.n_joints)
         self.protocol = protocols.for_config(self.config)
         if channels not in ("private", "file"):
@@ -70,7 +74,7 @@ class MultiBusInProcess:
             for b, layout in enumerate(self.buses)]
         self._owns_plant = plant is None
         self.plant = plant or scenario.plant.open()
-        self.bus_drives, self.masters, self._threads, self._buses = [], [], [], []
+        self.bus_drives, self.masters, self._threads, self._buses, self.recorders = [], [], [], [], []
         self.master: MultiBusMaster | None = None
         try:
             configure_plant(self.plant, scenario)
@@ -78,6 +82,10 @@ class MultiBusInProcess:
                                       [layout.name for layout in self.buses], wait_s)
             in_step = in_step_sends(mode, self.specs)
             for b, ((layout, config), spec) in enumerate(zip(per_bus, self.specs)):
+                if can_log:  # opened first, as bridge.inprocess opens its recorder
+                    listener = LockstepBus(spec.channel) if synchronous else None
+                    self.recorders.append(CanLogRecorder(spec, can_log_of_bus(Path(can_log), layout.name)
+                                                         if self.config.buses else can_log, bus=listener))
                 # real time on `virtual`: the master sees its own periodic SYNCs (bridge.inprocess)
                 master_bus = self._open(spec, config,
                                         receive_own_messages=mode == "realtime" and spec.interface == "virtual")
@@ -138,6 +146,8 @@ class MultiBusInProcess:
                 drives.close()
             for bus in self._buses:
                 bus.shutdown()
+            for recorder in self.recorders:
+                recorder.close()
             if self._owns_plant:
                 self.plant.close()
 
@@ -166,6 +176,11 @@ class BusDriveReports:
 
     def __init__(self, setup: MultiBusInProcess):
         self.report = {layout.name: _plain(drives.report) for layout, drives in zip(setup.buses, setup.bus_drives)}
+
+
+def can_log_of_bus(path: Path, name: str) -> Path:
+    """A [[buses]] run's CAN log of one bus: FILE-BUSNAME.log (what is not a letter, digit, - or _ as _)."""
+    return path.with_name(f"{path.stem}-{re.sub(r'[^A-Za-z0-9_-]', '_', name)}{path.suffix}")
 
 
 def in_step_sends(mode: Mode, specs) -> "InStepSends | None":
@@ -206,7 +221,7 @@ def in_process_setup(scenario: Scenario, drive_config: DriveConfig | str | Path 
     config = resolve_drive_config(drive_config, scenario.n_joints)
     if not config.buses and not config.fd:
         return InProcessBus(scenario, config, mode, can_log, plant=plant, spec=spec)
-    if can_log:  # bridge.canlog records classic frames of one bus
-        raise DriveConfigError(config.path, "buses" if config.buses else "bus.fd",
-                               "no CAN log (--can-log) of several buses or of CAN FD")
-    return MultiBusInProcess(scenario, config, mode, plant=plant, spec=spec)
+    fd = [f"buses[{b}]" for b, (_, sub) in enumerate(config.bus_configs()) if sub.fd] if config.buses else ["bus"]
+    if can_log and fd:  # bridge.canlog records classic frames
+        raise DriveConfigError(config.path, f"{fd[0]}.fd", "no CAN log (--can-log) of a CAN FD bus")
+    return MultiBusInProcess(scenario, config, mode, plant=plant, spec=spec, can_log=can_log)

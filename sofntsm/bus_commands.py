@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import re
 import signal
 import threading
 import time
@@ -247,11 +246,6 @@ def control_command(args: argparse.Namespace) -> int:
     return report_run("control", run, ", ".join(str(spec) for _, spec, _ in buses), out_dir)
 
 
-def can_log_of_bus(path: Path, name: str) -> Path:
-    """A [[buses]] run's CAN log of one bus: FILE-BUSNAME.log (what is not a letter, digit, - or _ as _)."""
-    return path.with_name(f"{path.stem}-{re.sub(r'[^A-Za-z0-9_-]', '_', name)}{path.suffix}")
-
-
 def _control(args: argparse.Namespace, buses, scenario, config, controller: str):
     """The run with the bus master (one per bus, composed: bridge.multibus) as its hardware; the buses
     closed after, whatever happens. In real time on several buses whose periodic sends are threads
@@ -259,7 +253,7 @@ def _control(args: argparse.Namespace, buses, scenario, config, controller: str)
     from bridge.bus import open_bus
     from bridge.canlog import CanLogRecorder
     from bridge.multibus import compose_masters
-    from bridge.multibus_inprocess import in_step_sends
+    from bridge.multibus_inprocess import can_log_of_bus, in_step_sends
     from bridge.protocols import for_config
     from sofntsm.run import add_bus_results, run_with_hardware
 

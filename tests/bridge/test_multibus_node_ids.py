@@ -126,6 +126,28 @@ def test_bus_names_that_give_one_dbc_file_name_are_refused(tmp_path):
         dbc.main([str(path), str(tmp_path / "x.dbc")])
 
 
+def test_two_buses_both_of_node_1_give_a_can_log_each_of_its_own_bus(paper, tmp_path):
+    from bridge.multibus_inprocess import in_process_setup
+    from tests.bridge.test_multibus import over_buses
+
+    path = over_buses(tmp_path)
+    path.write_text(path.read_text().replace("node_id = 2", "node_id = 1"))
+    scenario = paper.with_duration(0.2)
+    config = load_drive_config(path)
+    expected = run_direct(scenario, config)
+    with in_process_setup(scenario, config, can_log=tmp_path / "can.log") as setup:
+        actual = run(scenario, setup.master)
+    assert_traces_identical(expected, actual)
+    assert not (tmp_path / "can.log").exists()
+    logs = {name: (tmp_path / f"can-{name}.log").read_text().splitlines() for name in ("a", "b")}
+    for name, lines in logs.items():  # each bus's SYNCs and node 1's PDOs, of its own channel alone
+        channels = {line.split()[1] for line in lines}
+        assert len(channels) == 1
+        assert sum(" 080#" in line for line in lines) == scenario.n_steps
+        assert sum(" 181#" in line for line in lines) == scenario.n_steps
+    assert logs["a"][0].split()[1] != logs["b"][0].split()[1]
+
+
 class _NoDrives:
     n_joints = 1
     stopped = 0
