@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-from fmpy import calloc, extract, free, read_model_description
+from fmpy import calloc, extract, free
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
@@ -31,6 +31,7 @@ from fmpy.fmi3 import FMU3Slave
 from fmpy.logging import addLoggerProxy
 
 from .build import build_fmu
+from .description_cache import cached_model_description
 from .errors import PlantError, PlantParameterError
 from .signals import PlantSignals, discover_signals
 
@@ -63,6 +64,7 @@ EVENT_CATEGORY = "logEvents"
 
 
 UNZIP_PREFIX = "sofntsm-plant-"  # + owner PID + "-": the FMU's unpacked files, in the temporary folder
+NOT_UNPACKED = ("sources/", "documentation/")  # an instance reads neither: unpacked for nothing
 _UNZIP_DIR = re.compile(rf"{UNZIP_PREFIX}([0-9]+)-.*")
 
 
@@ -100,13 +102,14 @@ class PlantFmu:
 
     def __init__(self, fmu_path: str | Path | None = None, fmi_version: int = 3, instance_name: str = "plant"):
         self.fmu_path = Path(fmu_path) if fmu_path else build_fmu(fmi_version)
-        self.model_description = read_model_description(self.fmu_path)
+        self.model_description = cached_model_description(self.fmu_path)
         self.fmi_version = int(self.model_description.fmiVersion[0])
         self._variables = {v.name: v for v in self.model_description.modelVariables}
         self.signals: PlantSignals = discover_signals(self.model_description)
         self.n_joints = self.signals.n_joints
         remove_stale_unzip_dirs()
-        self._unzipdir = extract(self.fmu_path, unzipdir=tempfile.mkdtemp(prefix=f"{UNZIP_PREFIX}{os.getpid()}-"))
+        self._unzipdir = extract(self.fmu_path, unzipdir=tempfile.mkdtemp(prefix=f"{UNZIP_PREFIX}{os.getpid()}-"),
+                                 include=lambda name: not name.startswith(NOT_UNPACKED))
         self._messages: list[str] = []  # the FMU's warnings and errors: details of a failure
         self._log: deque[PlantMessage] = deque()  # events and warnings not yet taken (take_messages)
         self._log_t = 0.0  # s, the time logged messages are given: the end of the current call's step
