@@ -89,12 +89,13 @@ def end_interrupted_process() -> None:
 
 @contextlib.contextmanager
 def imports_uncollected():
-    """For a command line's own process: its imports (the parser's: numpy, the controllers) without
-    the cyclic garbage collector, which would run a dozen times over objects that all stay, and
-    what they made frozen afterwards (gc.freeze): the modules live as long as the process, so no
-    later collection scans them again (a full collection of the loaded project takes ~15 ms), nor
-    touches the pages a forked child (the trace writer) shares with this process. Not for a caller's
-    main([...]): its own objects would be frozen too."""
+    """For a command line's own process (and the forked trace writer's, importing rerun): its
+    imports (the parser's: numpy, the controllers) without the cyclic garbage collector, which would
+    run a dozen times over objects that all stay, and what they made frozen afterwards (gc.freeze):
+    the modules live as long as the process, so no later collection scans them again (a full
+    collection of the loaded project takes ~15 ms), nor touches the pages a forked child (the trace
+    writer) shares with this process. Not for a caller's main([...]): its own objects would be
+    frozen too."""
     gc.disable()
     try:
         yield

@@ -34,8 +34,9 @@ from sofntsm.figures import (ARM_POSE_SIGNALS, COMPARISON_FIGURES, NOT_PLOTTED, 
                              component_labels, controller_color, entity_path, event_rows, series_colors,
                              series_name, trace_signals)
 from sofntsm.rerun_blueprint import TIMELINE, WALL_TIMELINE, ArmExtent, comparison_blueprint, run_blueprint
+from sofntsm.rerun_jobs import comparison_recording, run_recording
 from sofntsm.rerun_sink import APPLICATION_ID, SPAWN, Sink  # noqa: F401  (SPAWN: a `to` of log_run)
-from sofntsm.rerun_urdf import UrdfArm, send_urdf, urdf_arm, urdf_root
+from sofntsm.rerun_urdf import UrdfArm, send_urdf, urdf_root
 
 if TYPE_CHECKING:
     from core.trace import Trace
@@ -295,28 +296,6 @@ def log_comparison(runs: Mapping[str, tuple["Trace | Mapping[str, np.ndarray]", 
 
 
 # ---- CompletedRuns --------------------------------------------------------------------------
-
-def run_recording(run: "CompletedRun", to: str | os.PathLike) -> dict[str, Any]:
-    """log_run's arguments for a CompletedRun recorded to `to`, the arm from the scenario's nominal
-    model (see with_arm_poses for a process that cannot take the model)."""
-    trace = run.result.trace  # a spilled Trace goes itself (read in chunks from its file), else its signals
-    return dict(trace=trace if getattr(trace, "spilled", False) else trace.signals, events=list(run.result.events), to=to,
-                scenario=run.scenario.name,
-                controller=run.controller, arm=_joint_positions(run), urdf=urdf_arm(run.scenario.model),
-                wall_series=run.wall_series)
-
-
-def comparison_recording(runs: Mapping[str, "CompletedRun"], to: str | os.PathLike) -> dict[str, Any]:
-    """log_comparison's arguments for the controllers' CompletedRuns of one scenario."""
-    first = next(iter(runs.values()))
-    return dict(runs={name: (run.result.trace.signals, list(run.result.events)) for name, run in runs.items()},
-                to=to, scenario=first.scenario.name, arm=_joint_positions(first), urdf=urdf_arm(first.scenario.model))
-
-
-def _joint_positions(run: "CompletedRun") -> JointPositions | None:
-    """The nominal model's forward kinematics; None (no arm drawn) for a model that has none."""
-    return getattr(run.scenario.model, "joint_positions", None)
-
 
 def with_arm_poses(kind: str, arguments: dict[str, Any]) -> dict[str, Any]:
     """run_recording's ("run") or comparison_recording's ("comparison") arguments with the arm's

@@ -9,7 +9,6 @@ transforms), tf_root (the URDF's root link placed at the view's origin) and join
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -37,6 +36,8 @@ def urdf_arm(model: Any) -> UrdfArm | None:
 
 def urdf_root(arm: UrdfArm, controller: str = "") -> str:
     """The entity the URDF is logged under: /arm/ROBOT, or /CONTROLLER/ROBOT in a comparison."""
+    import xml.etree.ElementTree as ElementTree  # here: a process that only names the arm need not import it
+
     robot = ElementTree.parse(arm.path).getroot().get("name")
     return f"/{controller or 'arm'}/{robot}"
 

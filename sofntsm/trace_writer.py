@@ -24,6 +24,8 @@ import threading
 from collections.abc import Callable
 from pathlib import Path
 
+from sofntsm.cli_common import imports_uncollected
+
 FORK_AVAILABLE = "fork" in multiprocessing.get_all_start_methods()
 
 
@@ -76,7 +78,7 @@ class ForkedTraceWriter:
         """Hand a CompletedRun to the child, to be written to the .rrd path `to` (sofntsm.rerun_log's
         log_run); returns at once, with wait (what sofntsm.run.write_run_dir's extra writers
         return). A run without a single period has nothing to record: the child is told to stop."""
-        from sofntsm.rerun_log import run_recording
+        from sofntsm.rerun_jobs import run_recording
 
         if run.result.trace.length == 0:
             return self._send(None, None)
@@ -85,7 +87,7 @@ class ForkedTraceWriter:
 
     def send_comparison(self, runs, to: Path) -> Callable[[], None]:
         """The controllers' CompletedRuns of one scenario as one recording at `to` (log_comparison)."""
-        from sofntsm.rerun_log import comparison_recording
+        from sofntsm.rerun_jobs import comparison_recording
 
         return self._send(to, ("comparison", comparison_recording(runs, str(to))))
 
@@ -152,9 +154,12 @@ def _write_trace(jobs) -> None:
     and answer None, or the failure's message (the parent owns the run folder and reports it)."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)  # Ctrl-C ends it, no traceback
     try:
-        import rerun  # noqa: F401
+        # as the parser's imports: without the collector (some 80 collections of rerun's import), then frozen
+        with imports_uncollected():
+            import numpy.ma  # noqa: F401  (pyarrow looks it up on its first numpy array: imported while waiting)
+            import rerun  # noqa: F401
 
-        from sofntsm.rerun_log import log_comparison, log_run
+            from sofntsm.rerun_log import log_comparison, log_run
 
         job = pickle.loads(jobs.recv_bytes())
         if job is not None:

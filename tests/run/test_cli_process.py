@@ -21,12 +21,13 @@ def probe(code: str, *args: str, buffered: bool = True) -> subprocess.CompletedP
 
 
 def test_the_run_process_imports_neither_rerun_nor_tqdm_off_a_terminal(tmp_path):
-    """rerun (about 0.5 s) only in the forked trace writer; tqdm (15-50 ms) only for a bar on a terminal."""
+    """rerun (about 0.5 s) and the recording code (sofntsm.rerun_log, the URDF reader's xml.etree:
+    5-8 ms after the run) only in the forked trace writer; tqdm (15-50 ms) only for a bar on a terminal."""
     result = probe(f"""
         import sys
         from sofntsm.cli import main
         code = main(['run', {str(PAPER)!r}, '--duration', '0.05', '--out', {str(tmp_path / 'run')!r}])
-        print(sorted(m for m in ('rerun', 'tqdm') if m in sys.modules))
+        print(sorted(m for m in ('rerun', 'tqdm', 'sofntsm.rerun_log', 'xml.etree.ElementTree') if m in sys.modules))
         sys.exit(code)
         """)
     assert result.returncode == 0, result.stderr
