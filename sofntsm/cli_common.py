@@ -172,7 +172,7 @@ def load_run_scenario(args: argparse.Namespace):
     return scenario
 
 
-TRACE_BYTES_PER_PERIOD = (3000, 1500)  # (fixed, per joint): a trace's peak memory a period, written out (measured)
+TRACE_BYTES_PER_PERIOD = (3000, 1500)  # (fixed, per joint): a trace's peak memory a period it keeps, written out (measured)
 # A period's bytes on disk, per trace column: the spill file (core.trace, above its memory budget), trace.npz
 # with trace.csv, and trace.rrd (measured on a 1 h paper run: 8, 8 + 19 and 21 bytes; rounded up), and the
 # columns of a trace (fixed, per joint: 41 for the paper's two joints with SOFNTSM)
@@ -196,10 +196,11 @@ def _file_system(path: Path) -> tuple[int, int]:
 
 
 def check_run_length(scenario, args: argparse.Namespace, traces: int = 1, out_dir: Path | None = None) -> None:
-    """At least one control period; traces that fit: one trace spills to disk past its memory budget
-    (core.trace), so it is checked against the free disk of TMPDIR and of out_dir (its files);
-    a comparison's several traces go whole to its recording, so they are checked against memory.
-    Refused before anything runs, naming --duration or the scenario's duration_s."""
+    """At least one control period; traces that fit: each trace spills to disk past its memory
+    budget (core.trace), so its periods beyond it are checked against the free disk of TMPDIR, and
+    its files against out_dir's; in memory, a comparison's traces (each up to its budget, with the
+    copies its recording takes) against this machine's memory. Refused before anything runs, naming
+    --duration or the scenario's duration_s."""
     import tempfile
 
     from core.scenario import ScenarioError
@@ -214,19 +215,21 @@ def check_run_length(scenario, args: argparse.Namespace, traces: int = 1, out_di
     n_steps = scenario.n_steps
     if n_steps < 1:
         raise refuse(f"{scenario.duration_s:g} s is shorter than one control period ({scenario.period_s:g} s)")
+    columns = TRACE_COLUMNS[0] + TRACE_COLUMNS[1] * scenario.n_joints
     fixed, per_joint = TRACE_BYTES_PER_PERIOD
-    needed = traces * n_steps * (fixed + per_joint * scenario.n_joints)
+    in_memory = min(n_steps, TRACE_MEMORY_BUDGET_BYTES // (columns * SPILL_BYTES))  # periods a trace keeps in memory
+    needed = traces * in_memory * (fixed + per_joint * scenario.n_joints)
     available = physical_memory_bytes()
     if traces > 1 and needed > available:
         raise refuse(f"{n_steps} periods of {scenario.period_s:g} s need about {needed / 2**30:.3g} GiB for "
-                     f"{traces} traces (~{needed // (traces * n_steps)} bytes a period), more than this machine's "
-                     f"{available / 2**30:.3g} GiB of memory")
-    columns = TRACE_COLUMNS[0] + TRACE_COLUMNS[1] * scenario.n_joints
+                     f"{traces} traces (~{needed // (traces * in_memory)} bytes a period in memory), more than this "
+                     f"machine's {available / 2**30:.3g} GiB of memory")
     spill = n_steps * columns * SPILL_BYTES
     rrd = 0 if getattr(args, "rerun", None) == "none" else RRD_BYTES
     wanted: dict[int, tuple[int, int, list[str]]] = {}  # file system: (free bytes, bytes wanted, for what)
     for path, size, what in (
-            (Path(tempfile.gettempdir()), spill if spill > TRACE_MEMORY_BUDGET_BYTES else 0, "the trace's spill file"),
+            (Path(tempfile.gettempdir()), traces * spill if spill > TRACE_MEMORY_BUDGET_BYTES else 0,
+             "the trace's spill file" if traces == 1 else f"the {traces} traces' spill files"),
             (out_dir, traces * n_steps * columns * (OUTPUT_BYTES + rrd), "the run's files")):
         if path is None or size == 0:
             continue

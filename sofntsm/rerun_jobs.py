@@ -17,18 +17,24 @@ if TYPE_CHECKING:
 def run_recording(run: "CompletedRun", to: str | os.PathLike) -> dict[str, Any]:
     """log_run's arguments for a CompletedRun recorded to `to`, the arm from the scenario's nominal
     model (see sofntsm.rerun_log.with_arm_poses for a process that cannot take the model)."""
-    trace = run.result.trace  # a spilled Trace goes itself (read in chunks from its file), else its signals
-    return dict(trace=trace if getattr(trace, "spilled", False) else trace.signals, events=list(run.result.events), to=to,
+    return dict(trace=_sent(run.result.trace), events=list(run.result.events), to=to,
                 scenario=run.scenario.name,
                 controller=run.controller, arm=joint_positions(run), urdf=urdf_arm(run.scenario.model),
                 wall_series=run.wall_series)
 
 
 def comparison_recording(runs: Mapping[str, "CompletedRun"], to: str | os.PathLike) -> dict[str, Any]:
-    """log_comparison's arguments for the controllers' CompletedRuns of one scenario."""
+    """log_comparison's arguments for the controllers' CompletedRuns of one scenario, each trace as
+    run_recording gives it."""
     first = next(iter(runs.values()))
-    return dict(runs={name: (run.result.trace.signals, list(run.result.events)) for name, run in runs.items()},
+    return dict(runs={name: (_sent(run.result.trace), list(run.result.events)) for name, run in runs.items()},
                 to=to, scenario=first.scenario.name, arm=joint_positions(first), urdf=urdf_arm(first.scenario.model))
+
+
+def _sent(trace):
+    """A spilled Trace itself (read in chunks from its file, sofntsm.trace_writer sends its
+    descriptor), else its signals (at most the trace's memory budget)."""
+    return trace if getattr(trace, "spilled", False) else trace.signals
 
 
 def joint_positions(run: "CompletedRun"):

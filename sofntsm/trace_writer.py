@@ -11,7 +11,9 @@ middle of a job before Python 3.14). POSIX only; FORK_AVAILABLE says whether thi
 
 A long run's trace, spilled to an unlinked file (core.trace), goes over as the Trace without its rows
 and the file's descriptor after it (multiprocessing.reduction.send_handle over the Pipe's socket):
-the child reads the rows from the file a chunk at a time, so neither process copies them."""
+the child reads the rows from the file a chunk at a time, so neither process copies them. So do
+the traces of a comparison, each: what the job pickles is bounded by the traces' memory budget (one
+in memory per controller at most), not by the run's duration."""
 
 from __future__ import annotations
 
@@ -21,7 +23,7 @@ import multiprocessing.reduction
 import pickle
 import signal
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from sofntsm.cli_common import imports_uncollected
@@ -56,6 +58,12 @@ def trace_extra_writer(target: str | None, background: "ForkedTraceWriter | None
     return write
 
 
+def job_traces(kind: str, arguments: dict) -> list:
+    """The traces a job's arguments hold (sofntsm.rerun_jobs): a run's one, a comparison's in its
+    controllers' order; each a core.trace.Trace (spilled: it goes without its rows) or its signals."""
+    return [arguments["trace"]] if kind == "run" else [trace for trace, _ in arguments["runs"].values()]
+
+
 class TraceWriterError(RuntimeError):
     """The child process could not write the trace; the message is its own."""
 
@@ -82,19 +90,23 @@ class ForkedTraceWriter:
 
         if run.result.trace.length == 0:
             return self._send(None, None)
-        spill_fd = run.result.trace.spill_fileno() if getattr(run.result.trace, "spilled", False) else None
-        return self._send(to, ("run", run_recording(run, str(to))), spill_fd)
+        return self._send(to, ("run", run_recording(run, str(to))))
 
     def send_comparison(self, runs, to: Path) -> Callable[[], None]:
-        """The controllers' CompletedRuns of one scenario as one recording at `to` (log_comparison)."""
+        """The controllers' CompletedRuns of one scenario as one recording at `to` (log_comparison),
+        each spilled trace as a single run's goes: without its rows, read by the child from its file."""
         from sofntsm.rerun_jobs import comparison_recording
 
         return self._send(to, ("comparison", comparison_recording(runs, str(to))))
 
-    def _send(self, to: Path | None, job: tuple[str, dict] | None, spill_fd: int | None = None) -> Callable[[], None]:
-        """job: (kind, arguments); spill_fd: the descriptor of the spilled trace among them, sent after."""
+    def _send(self, to: Path | None, job: tuple[str, dict] | None) -> Callable[[], None]:
+        """job: (kind, arguments); the descriptors of the spilled traces among its arguments are sent
+        after it, in the order of job_traces, the job saying which of them they are."""
         self._to = None if to is None else Path(to)
-        job = None if job is None else (*job, spill_fd is not None)
+        traces = [] if job is None else job_traces(*job)
+        spilled = [k for k, trace in enumerate(traces) if getattr(trace, "spilled", False)]
+        spill_fds = [traces[k].spill_fileno() for k in spilled]
+        job = None if job is None else (*job, spilled)
         try:  # the nominal model goes along to draw the arm in the child, if it pickles
             payload = pickle.dumps(job, protocol=pickle.HIGHEST_PROTOCOL)
         except (pickle.PicklingError, TypeError, AttributeError):
@@ -102,16 +114,16 @@ class ForkedTraceWriter:
 
             payload = pickle.dumps((job[0], with_arm_poses(*job[:2]), job[2]), protocol=pickle.HIGHEST_PROTOCOL)
         # From a thread: the child may still be importing rerun, and a pipe holds 64 kB of the ~2 MB job
-        self._feeder = threading.Thread(target=self._feed, args=(payload, spill_fd), name="trace-writer-feed",
+        self._feeder = threading.Thread(target=self._feed, args=(payload, spill_fds), name="trace-writer-feed",
                                         daemon=True)
         self._feeder.start()
         return self.wait
 
-    def _feed(self, payload: bytes, spill_fd: int | None = None) -> None:
+    def _feed(self, payload: bytes, spill_fds: Sequence[int] = ()) -> None:
         with contextlib.suppress(OSError):  # the child is gone: wait() reports what it said
             self._jobs.send_bytes(payload)
-            if spill_fd is not None:
-                multiprocessing.reduction.send_handle(self._jobs, spill_fd, self._child.pid)
+            for fd in spill_fds:
+                multiprocessing.reduction.send_handle(self._jobs, fd, self._child.pid)
 
     def wait(self) -> None:
         """Until the child has written the trace; TraceWriterError with its message if it could not."""
@@ -163,9 +175,10 @@ def _write_trace(jobs) -> None:
 
         job = pickle.loads(jobs.recv_bytes())
         if job is not None:
-            kind, arguments, with_spill = job
-            if with_spill:
-                arguments["trace"].attach_spill(multiprocessing.reduction.recv_handle(jobs))
+            kind, arguments, spilled = job
+            traces = job_traces(kind, arguments)
+            for k in spilled:
+                traces[k].attach_spill(multiprocessing.reduction.recv_handle(jobs))
             {"run": log_run, "comparison": log_comparison}[kind](**arguments)
         answer = None
     except EOFError:  # the parent went away before sending

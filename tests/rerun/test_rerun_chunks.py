@@ -66,3 +66,36 @@ def test_the_forked_writer_reads_a_spilled_trace_from_its_file(tmp_path, small_c
     with ForkedTraceWriter() as writer:
         writer.send(finished_run(spilled), tmp_path / "chunked.rrd")()
     assert_same_recording(tmp_path / "whole.rrd", tmp_path / "chunked.rrd", trace)
+
+
+@pytest.mark.skipif(not FORK_AVAILABLE, reason="no os.fork on this platform")
+def test_a_comparisons_spilled_traces_go_to_the_forked_writer_without_their_rows(tmp_path, small_chunks,
+                                                                                  monkeypatch):
+    """Each controller's spilled trace goes as a run's does (its file's descriptor, the rows read
+    by the child a chunk at a time): what is pickled does not grow with the traces' length, and the
+    recording holds every controller's samples."""
+    import multiprocessing.connection
+
+    from sofntsm.rerun_log import log_comparison
+
+    traces = {"sofntsm": synthetic_trace(seed=23, n=3000), "mobayen": synthetic_trace(seed=24, n=3000)}
+    sent = []
+    send_bytes = multiprocessing.connection.Connection.send_bytes
+    monkeypatch.setattr(multiprocessing.connection.Connection, "send_bytes",
+                        lambda self, data, *args: sent.append(len(data)) or send_bytes(self, data, *args))
+    runs = {name: finished_run(spilled_copy(trace, tmp_path)) for name, trace in traces.items()}
+    for name, run in runs.items():
+        run.controller = name
+    small_chunks(512)
+    with ForkedTraceWriter() as writer:
+        writer.send_comparison(runs, tmp_path / "chunked.rrd")()
+    rows_bytes = sum(trace.nbytes for trace in traces.values())  # 2 x 3000 periods x their floats
+    assert max(sent) < rows_bytes / 20, (sent, rows_bytes)
+    log_comparison({name: (trace.signals, []) for name, trace in traces.items()}, tmp_path / "whole.rrd",
+                   arm=ARM.joint_positions)
+    for name, trace in traces.items():
+        for entity, signal, column in (("tau/2", "tau", 1), ("q/1", "q", 0)):
+            for recording in ("whole.rrd", "chunked.rrd"):
+                t_ns, values = scalar_series(tmp_path / recording, f"/{name}/{entity}")
+                np.testing.assert_array_equal(t_ns, expected_ns(trace["t"]))
+                np.testing.assert_array_equal(values, trace[signal][:, column])

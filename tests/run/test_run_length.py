@@ -1,12 +1,13 @@
-"""A run's length is checked before anything runs: at least one control period, a trace and files that
-fit on the disk (one trace spills past its memory budget), a comparison's traces that fit in this
-machine's memory (exit 2, one line naming --duration or scenario.duration_s)."""
+"""A run's length is checked before anything runs: at least one control period, traces and files that
+fit on the disk (each trace spills past its memory budget), a comparison's traces (their budgets) that
+fit in this machine's memory (exit 2, one line naming --duration or scenario.duration_s)."""
 
 import os
 import re
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -83,6 +84,30 @@ def test_an_hour_at_1_khz_is_not_refused_for_memory(tmp_path, monkeypatch):
     cli_common.check_run_length(scenario, args, out_dir=tmp_path / "out")  # no refusal
     with pytest.raises(cli_common.CommandError, match="GiB of memory"):
         cli_common.check_run_length(scenario, args, traces=4, out_dir=tmp_path / "out")  # a comparison's traces
+
+
+def test_a_comparisons_memory_is_its_traces_budgets_and_their_spill_files_are_checked_on_the_disk(
+        tmp_path, monkeypatch):
+    """A comparison's traces spill as a run's does and go to its recording without their rows
+    (sofntsm.trace_writer): an hour's comparison of four controllers takes each trace's memory budget,
+    not the hour (before, ~86 GiB were asked for), and needs the disk of four spill files."""
+    import argparse
+
+    from core.scenario import load_scenario
+    from sofntsm import cli_common
+
+    monkeypatch.setattr(cli_common, "physical_memory_bytes", lambda: 8 * 2**30)  # an 8 GiB machine
+    scenario = load_scenario(PAPER).with_duration(3600.0)
+    args = argparse.Namespace(duration=3600.0, rerun="none")
+    spill_gib = scenario.n_steps * 41 * cli_common.SPILL_BYTES / 2**30  # one trace's: 1.1 GiB
+    free = {"tmp": 100 * 2**30}
+    monkeypatch.setattr(cli_common, "_file_system",
+                        lambda path: (0, free["tmp"]) if Path(path) == Path(tempfile.gettempdir()) else (1, 2**50))
+    cli_common.check_run_length(scenario, args, traces=4, out_dir=tmp_path / "out")  # no refusal
+    free["tmp"] = int(2 * spill_gib * 2**30)  # room for two spill files of the four
+    with pytest.raises(cli_common.CommandError, match=r"of disk for the 4 traces' spill files \(4\.4 GiB\)"):
+        cli_common.check_run_length(scenario, args, traces=4, out_dir=tmp_path / "out")
+    cli_common.check_run_length(scenario, args, traces=1, out_dir=tmp_path / "out")  # one run's fits
 
 
 def test_a_scenario_file_too_long_for_the_disk_names_its_key(tmp_path):
