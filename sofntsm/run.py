@@ -112,7 +112,9 @@ def add_bus_results(run: CompletedRun, master, mode: str, drives=None) -> None:
         run.bus_report["drives"] = _plain(drives.report)
     if mode == "realtime":
         run.wall_series = timing_series(master.times)
-        run.result.events.extend(deadline_miss_events(master.times, run.result.trace["t"]))
+        trace = run.result.trace  # empty (nothing declared) when the run stopped in its first period
+        t_s = trace["t"] if "t" in trace else np.empty(0)
+        run.result.events.extend(deadline_miss_events(master.times, t_s))
         run.result.events.sort(key=lambda event: event.t_s)
 
 
