@@ -18,12 +18,17 @@ of the stuff count and after every fourth bit of the CRC field (6 with CRC-17, 7
 Dynamic stuffing covers SOF to the end of the data only: at most floor((22 + 8n - 1) / 4) bits, of
 which at most 4 fall in the 17 nominal-rate bits (the worst case counts them there, the slower
 phase). A frame's time is nominal bits / nominal rate + data bits / data rate; a load is the busy
-time over the period."""
+time over the period.
+
+Most frames go once per period. An event-driven one (EventFrame: sent when its data changes, no
+sooner than its inhibit time after the one before) counts at its worst-case rate: once per
+max(inhibit time, period), a share of a frame per period."""
 
 from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Union
 
 
 class BusLoadError(ValueError):
@@ -64,15 +69,34 @@ def fd_frame_bits(n_data_bytes: int, bit_rate_switch: bool = True) -> tuple[int,
 
 
 @dataclass(frozen=True)
+class EventFrame:
+    """A frame of a cycle that is sent on an event, not every period: at most once per
+    min_interval_s (its inhibit time; 0: as often as every period)."""
+
+    n_data_bytes: int
+    min_interval_s: float
+
+    def per_period(self, period_s: float) -> float:
+        """Frames per period at the worst case: once per max(min_interval_s, period_s)."""
+        return period_s / max(self.min_interval_s, period_s)
+
+
+CycleFrame = Union[int, EventFrame]  # data bytes of a frame sent every period, or an event-driven one
+
+
+@dataclass(frozen=True)
 class CycleLoad:
-    frames_per_cycle: int
-    bits_per_cycle: int  # classic: bits; FD: nominal-rate bits + data-rate bits at their share of the time
+    frames_per_cycle: float  # event-driven frames at their worst-case share of a period
+    bits_per_cycle: float  # classic: bits (event-driven frames at their share); FD: nominal-rate bits + data-rate bits at their share of the time
     period_s: float
     bitrate: int  # bit/s (FD: nominal)
     fd: bool = False
     data_bitrate: int = 0  # bit/s of the FD data phase (0: classic)
     busy_s: float = 0.0  # the bus's busy time per period
-    classic_bits: int = 0  # what the same frames take as classic frames (FD: of up to 8 bytes)
+    classic_bits: float = 0  # what the same frames take as classic frames (FD: of up to 8 bytes)
+    event_frames: int = 0  # of the frames, those sent on an event (counted at their worst-case rate)
+    event_frames_per_cycle: float = 0.0  # their worst-case share of a period
+    busy_every_period_s: float = 0.0  # the busy time were every frame sent every period (0: busy_s)
 
     @property
     def s_per_classic_bit(self) -> float:
@@ -89,21 +113,40 @@ class CycleLoad:
         return 100.0 * self.busy_s / self.period_s
 
 
-def cycle_load(payload_lengths: Iterable[int], period_s: float, bitrate: int, fd: bool = False,
+def cycle_load(frames: Iterable[CycleFrame], period_s: float, bitrate: int, fd: bool = False,
                data_bitrate: int | None = None) -> CycleLoad:
-    """The load of frames with these data lengths sent once per period; fd: as CAN FD frames, with
-    bit-rate switch to data_bitrate where it is above bitrate."""
-    lengths = list(payload_lengths)
+    """The load of frames with these data lengths sent once per period (an EventFrame: at its
+    worst-case rate); fd: as CAN FD frames, with bit-rate switch to data_bitrate where it is above
+    bitrate."""
+    lengths, shares, events, event_share = [], [], 0, 0.0
+    for frame in frames:
+        if isinstance(frame, EventFrame):
+            lengths.append(frame.n_data_bytes)
+            shares.append(frame.per_period(period_s))
+            events += 1
+            event_share += shares[-1]
+        else:
+            lengths.append(frame)
+            shares.append(1)
+    n_frames = sum(shares)  # an int when every frame is cyclic
+    extra = {}
     if not fd:
-        bits = sum(frame_bits(n) for n in lengths)
-        return CycleLoad(len(lengths), bits, period_s, bitrate, busy_s=bits / bitrate)
+        bits = sum(frame_bits(n) * share for n, share in zip(lengths, shares))
+        if events:
+            extra = {"event_frames": events, "event_frames_per_cycle": event_share,
+                     "busy_every_period_s": sum(map(frame_bits, lengths)) / bitrate}
+        return CycleLoad(n_frames, bits, period_s, bitrate, busy_s=bits / bitrate, **extra)
     data_bitrate = data_bitrate or bitrate
     brs = data_bitrate > bitrate
-    phases = [fd_frame_bits(n, brs) for n in lengths]
-    busy_s = sum(nominal / bitrate + data / data_bitrate for nominal, data in phases)
+    times = [nominal / bitrate + data / data_bitrate for nominal, data in (fd_frame_bits(n, brs) for n in lengths)]
+    busy_s = sum(time * share for time, share in zip(times, shares))
+    if events:
+        extra = {"event_frames": events, "event_frames_per_cycle": event_share,
+                 "busy_every_period_s": sum(times)}
     # in nominal-bit times: what the period's time holds at the nominal rate
-    classic = sum(frame_bits(n) for n in lengths if n <= 8)
-    return CycleLoad(len(lengths), round(busy_s * bitrate), period_s, bitrate, True, data_bitrate, busy_s, classic)
+    classic = sum(frame_bits(n) * share for n, share in zip(lengths, shares) if n <= 8)
+    return CycleLoad(n_frames, round(busy_s * bitrate), period_s, bitrate, True, data_bitrate, busy_s, classic,
+                     **extra)
 
 
 def check_bus_load(load: CycleLoad, max_percent: float, what: str, key: str = "bus", bus_name: str = "") -> None:
@@ -111,17 +154,27 @@ def check_bus_load(load: CycleLoad, max_percent: float, what: str, key: str = "b
     the drive file, key its table of the bus (bus, buses[1]: the message names its limit's key),
     bus_name the bus's name where the file has several."""
     if load.percent > max_percent:
-        period_min = load.busy_s / (max_percent / 100.0)
+        # with event-driven frames, a period at which the load fits even were they sent every period
+        period_min = (load.busy_every_period_s or load.busy_s) / (max_percent / 100.0)
         rate = f"{load.bitrate / 1e3:g} kbit/s"
         if load.fd:
             rate = f"CAN FD at {load.bitrate / 1e3:g} kbit/s, data at {load.data_bitrate / 1e6:g} Mbit/s"
             need = f"{load.busy_s * 1e6:.0f} us (worst-case bit stuffing)"
             more = "a higher data bitrate, fewer joints per bus, or more buses"
         else:
-            need = f"{load.bits_per_cycle} bits (worst-case bit stuffing)"
+            need = f"{load.bits_per_cycle:g} bits (worst-case bit stuffing)"
             more = "a higher bitrate, fewer joints per bus, more buses, or CAN FD"
         raise BusLoadError(
-            f"{what}: {key}.max_load_percent: {f'bus {bus_name}: ' if bus_name else ''}{load.frames_per_cycle} frames per {load.period_s * 1e3:g} ms period "
-            f"need {need}, {load.percent:.0f} % of {rate}, over the {max_percent:g} % allowed; "
-            f"use a period of at least {period_min * 1e3:.3f} ms, {more}")
+            f"{what}: {key}.max_load_percent: {f'bus {bus_name}: ' if bus_name else ''}{frames_text(load)} per "
+            f"{load.period_s * 1e3:g} ms period need {need}, {load.percent:.0f} % of {rate}, over the "
+            f"{max_percent:g} % allowed; use a period of at least {period_min * 1e3:.3f} ms, {more}")
 
+
+def frames_text(load: CycleLoad) -> str:
+    """"7 frames", or with event-driven ones "7 frames, 3 of them event-driven (0.3 at their
+    worst-case rate)": what a period's load counts."""
+    if not load.event_frames:
+        return f"{load.frames_per_cycle:g} frames"
+    cyclic = round(load.frames_per_cycle - load.event_frames_per_cycle)
+    return (f"{cyclic + load.event_frames} frames, {load.event_frames} of them event-driven "
+            f"({load.event_frames_per_cycle:.3g} at their worst-case rate)")

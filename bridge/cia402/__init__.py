@@ -22,7 +22,7 @@ class Cia402Protocol:
     name = "cia402"
     config_keys = _config.CONFIG_KEYS
     joint_keys = _config.JOINT_KEYS
-    file_records = (("[timing]", _config.Timing), ("[[joints]]", _config.JointDrive))
+    file_records = (("[timing]", _config.Timing), ("[pdo]", _config.PdoMapping), ("[[joints]]", _config.JointDrive))
 
     def read_config(self, common, root, joints):
         return _config.read_config(common, root, joints)

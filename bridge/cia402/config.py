@@ -22,7 +22,7 @@ from msgspec import Meta
 from bridge.drive_config import DriveConfig
 from core.spec import SpecError, SpecReader
 
-CONFIG_KEYS = ("eds", "timing")
+CONFIG_KEYS = ("eds", "timing", "pdo")
 INT16_MAX = 32767
 UINT32_MAX = 0xFFFFFFFF
 
@@ -74,10 +74,41 @@ class Timing:
     sdo_timeout_ms: _bounded(int, 1, 60_000, "ms", "master: one SDO response")
 
 
+STATUS_SYNC, STATUS_ON_CHANGE = "sync", "on_change"
+INHIBIT_UNIT_MS = 0.1  # CiA 301: the inhibit time 0x18xx:03 counts 100 us
+
+
+@dataclass(frozen=True)
+class PdoMapping:
+    """The [pdo] table (optional): how the statusword travels. "sync": TPDO2 = statusword + torque
+    actual on every SYNC (transmission type 1), as TPDO1. "on_change": TPDO2 = the statusword alone,
+    event-driven (CiA 301 transmission type 255): sent when it changes, no sooner than the inhibit
+    time after the one before, and again after the event timer without change (its liveness: the
+    master stops the run when none came for three event timers, bridge.cia402.event_status)."""
+
+    status: Annotated[Literal["sync", "on_change"], Meta(description="TPDO2 (statusword): on every SYNC with the "
+                                                         "torque actual, or event-driven alone")] = STATUS_SYNC
+    status_inhibit_ms: _bounded(float, 0.0, 1000.0, "ms", "on_change, required: 0x1801:03 inhibit time, the "
+                                "least time between two status TPDOs (a multiple of 0.1 ms)") | None = None
+    status_event_timer_ms: _bounded(int, 1, 60_000, "ms", "on_change, required: 0x1801:05 event timer, the status "
+                                    "TPDO again after this without change (its liveness: none for 3 of these "
+                                    "stops the run); above the inhibit time") | None = None
+
+    @property
+    def on_change(self) -> bool:
+        return self.status == STATUS_ON_CHANGE
+
+    @property
+    def inhibit_100us(self) -> int:
+        """0x1801:03 as written to the drive (UNSIGNED16, 100 us)."""
+        return round((self.status_inhibit_ms or 0.0) / INHIBIT_UNIT_MS)
+
+
 @dataclass(frozen=True)
 class Cia402Config(DriveConfig):
     eds_path: Path
     timing: Timing
+    pdo: PdoMapping = PdoMapping()
 
     @property
     def node_ids(self) -> tuple[int, ...]:
@@ -89,7 +120,10 @@ def read_config(common: dict, root: SpecReader, joint_entries: Sequence[tuple[st
     eds_path = (path.parent / root.string("eds")).resolve()
     joints = _joints(joint_entries)
     check_eds(eds_path, joints[0].node_id if joints else 1)
-    return Cia402Config(**common, joints=joints, eds_path=eds_path, timing=_timing(root.table("timing")))
+    pdo = _pdo(root.table("pdo")) if root.has("pdo") else PdoMapping()
+    if pdo.on_change:
+        check_eds_event_status(eds_path, joints[0].node_id if joints else 1)
+    return Cia402Config(**common, joints=joints, eds_path=eds_path, timing=_timing(root.table("timing")), pdo=pdo)
 
 
 MAX_EDS_BYTES = 16 * 2**20  # an EDS is text of some 10 kB
@@ -182,6 +216,41 @@ def check_eds(eds_path: Path, node_id: int) -> None:
         code = ODVariable.STRUCT_TYPES.get(getattr(variable, "data_type", None))
         if not isinstance(variable, ODVariable) or not isinstance(code, struct.Struct):
             raise SpecError("eds", f"{eds_path}: object 0x{index:04X} is not a plain number a PDO can carry")
+
+
+def check_eds_event_status(eds_path: Path, node_id: int) -> None:
+    """status = "on_change" needs the status TPDO's inhibit time and event timer (0x1801:03, :05)
+    writable in the EDS: canopen's PdoMap.save() skips an entry it cannot write, and the drive would
+    then send its statusword by its own timing (or never). Else SpecError on pdo.status."""
+    from bridge.cia402 import profile
+
+    record = profile.TPDO_COMMUNICATION + profile.STATUS_TPDO - 1
+    od = object_dictionary(eds_path, node_id)
+    for subindex, name in ((profile.COM_INHIBIT_TIME, "inhibit time"), (profile.COM_EVENT_TIMER, "event timer")):
+        entry = getattr(od[record], "get", lambda _: None)(subindex) if record in od else None
+        if entry is None or not entry.writable:
+            raise SpecError("pdo.status", f"on_change needs 0x{record:04X}:{subindex:02X} ({name}) writable, "
+                                          f"which the EDS {eds_path} does not declare")
+
+
+def _pdo(spec: SpecReader) -> PdoMapping:
+    pdo = spec.convert(PdoMapping)
+    given = [name for name in ("status_inhibit_ms", "status_event_timer_ms") if getattr(pdo, name) is not None]
+    if not pdo.on_change:
+        if given:
+            raise SpecError(f"pdo.{given[0]}", f'only with status = "{STATUS_ON_CHANGE}"')
+        return pdo
+    for name in ("status_inhibit_ms", "status_event_timer_ms"):
+        if getattr(pdo, name) is None:
+            raise SpecError(f"pdo.{name}", f'missing: status = "{STATUS_ON_CHANGE}" needs it'
+                            + (" (the event timer is the status TPDO's liveness)" if "timer" in name else ""))
+    if abs(pdo.status_inhibit_ms / INHIBIT_UNIT_MS - pdo.inhibit_100us) > 1e-6:
+        raise SpecError("pdo.status_inhibit_ms", f"must be a multiple of 0.1 ms (0x1801:03 counts 100 us), "
+                                                 f"got {pdo.status_inhibit_ms:g}")
+    if pdo.status_event_timer_ms <= pdo.status_inhibit_ms:
+        raise SpecError("pdo.status_event_timer_ms", f"must exceed status_inhibit_ms ({pdo.status_inhibit_ms:g}), "
+                                                     f"got {pdo.status_event_timer_ms}")
+    return pdo
 
 
 def _timing(spec: SpecReader) -> Timing:

@@ -12,7 +12,8 @@ send (or is forged): the run stops, as it stops for a SYNC that is not the maste
 one that is not its own frame echoed; real time: its own periodic SYNCs come back, and one whose
 counter is not the next is not one of them) and for more TPDOs of a joint than SYNCs seen (real
 time: after a burst of the master's own SYNCs a drive answers late, which is counted in
-late_tpdos, but never more often than SYNCs came).
+late_tpdos, but never more often than SYNCs came). Event-driven TPDOs (the statusword with [pdo]
+status = "on_change") answer no SYNC: they are taken whenever they come (event_status).
 
 Frames on the master's own ids (SYNC, its RPDOs, NMT, SDO requests) are its own echoed back
 (udp_multicast, receive-own: the same data as one of its last frames on that id), or forged:
@@ -211,6 +212,8 @@ class CyclicExchange:
             if now - seen > limit_s:
                 raise SafeStop(self._missing_text({cob}, f"for {(now - seen) * 1e3:.0f} ms "
                                                   f"({self.config.timing.tpdo_missing_periods} periods allowed)"))
+        if self._status_seen:
+            self._check_status_wall(now)
 
     def _period_complete(self, timestamp: float) -> None:
         self._complete_for = self._sync_index
@@ -247,6 +250,8 @@ class CyclicExchange:
                 return
             self.frames_handled["emcy"] += 1
             self.network.notify(cob, msg.data, msg.timestamp)  # canopen's EMCY consumer
+        elif cob in self._event_tpdos:
+            self._event_tpdo(msg)  # taken whenever it comes: it answers no SYNC
         elif cob in self._tpdo_table:
             self.wire.malformed += 1  # a TPDO in a frame type we do not take (extended id or remote)
         else:

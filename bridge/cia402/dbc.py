@@ -60,7 +60,11 @@ def _pdo_message(pdo_map, drive: JointDrive, kind: str, number: int) -> Message:
                                scale, unit, comment))
     length = sum(var.length for var in pdo_map.map) // 8
     sender = drive.name if kind == "TPDO" else "master"
-    return Message(pdo_map.cob_id, f"{kind}{number}_{drive.name}", length, signals, senders=[sender])
+    comment = None
+    if kind == "TPDO" and pdo_map.trans_type in cia402.EVENT_TRANSMISSIONS:
+        comment = (f"event-driven (transmission type {pdo_map.trans_type}): on change, inhibit time "
+                   f"{pdo_map.inhibit_time / 10:g} ms, event timer {pdo_map.event_timer} ms")
+    return Message(pdo_map.cob_id, f"{kind}{number}_{drive.name}", length, signals, senders=[sender], comment=comment)
 
 
 def database_for(config: Cia402Config, actuation: str = "immediate") -> Database:
@@ -69,9 +73,10 @@ def database_for(config: Cia402Config, actuation: str = "immediate") -> Database
     for drive in config.joints:
         n, name = drive.node_id, drive.name
         node = canopen.LocalNode(n, canopen.import_od(str(config.eds_path), n))
-        numbers = [("TPDO", k) for k in cia402.TPDO_LAYOUT] + [("RPDO", k) for k in cia402.RPDO_LAYOUT]
+        numbers = ([("TPDO", k) for k in cia402.tpdo_layout(config.pdo.on_change)]
+                   + [("RPDO", k) for k in cia402.RPDO_LAYOUT])
         messages += [_pdo_message(pdo_map, drive, kind, number)
-                     for pdo_map, (kind, number) in zip(map_pdos(node, actuation), numbers)]
+                     for pdo_map, (kind, number) in zip(map_pdos(node, actuation, config.pdo), numbers)]
         messages += [
             Message(cob_ids.HEARTBEAT_BASE + n, f"HEARTBEAT_{name}", 1, [
                 _signal(f"{name}_nmt_state", 0, 8, False, choices=NMT_STATE_CHOICES),

@@ -37,6 +37,7 @@ from bridge.cia402.codec import Cia402Codec
 from bridge.cia402.cob_ids import count_unhandled
 from bridge.cia402.config import Cia402Config as DriveConfig, object_dictionary
 from bridge.cia402.drive_cycle import DriveCycle
+from bridge.cia402.drive_events import DriveEvents, EventTpdo
 from bridge.cia402.drive_nmt import DriveNmt
 from bridge.cia402.drive_objects import DriveObjects
 from bridge.cia402.drive_report import DriveFault, DriveReport
@@ -62,7 +63,8 @@ class _Joint:
         self.machine = DriveStateMachine()
         self.operational = False  # NMT OPERATIONAL, its PDO maps read
         # per TPDO: pack, the values of its objects from the process data, its frame, its payloads sent
-        self.tpdos: list[tuple[Callable, Callable, can.Message, deque]] = []
+        self.tpdos: list[tuple[Callable, Callable, can.Message, deque]] = []  # on every SYNC
+        self.event_tpdos: list[EventTpdo] = []  # event-driven (drive_events)
         self.rpdo: PdoLayout | None = None
         self.rpdo_controlword = self.rpdo_target = 0  # positions in the RPDO
         self.immediate = True  # actuation timing, from the RPDO transmission type
@@ -87,7 +89,7 @@ class _RecordingNetwork(canopen.Network):
         super().send_message(can_id, data, remote)
 
 
-class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
+class VirtualDrives(DriveObjects, DriveNmt, DriveCycle, DriveEvents):
     """The virtual drives of all joints over one bus, around one PlantFmu.
 
     bus: an open python-can bus (the caller owns it). plant: parameters set, reset here at NMT start.
@@ -123,6 +125,8 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
         self._applied = [0] * n  # per mille, acting over the current period
         self._wire_state = ([0] * n, [0] * n)  # (counts, velocity units) last sampled
         self._last_sync = time.monotonic()
+        self._sync_us = 0  # lockstep: the SYNC periods served, us (drive_events' clock)
+        self._event_joints: list[_Joint] = []  # OPERATIONAL ones with event-driven TPDOs
         self._max_torque = [int(m) for m in self.codec.max_torque_permille]  # 0x6072 per joint, as configured
         self._plant_failed: str | None = None
         self._handlers: dict[int, callable] = {}
@@ -204,6 +208,7 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
             own.update((cob_ids.SDO_TX_BASE + n, cob_ids.HEARTBEAT_BASE + n, cob_ids.EMCY_BASE + n))
             own.update(base + n for base in cob_ids.TPDO_BASE.values())
             own.update(msg.arbitration_id for _, _, msg, _ in jt.tpdos)
+            own.update(event.msg.arbitration_id for event in jt.event_tpdos)
             if jt.rpdo is not None and jt.operational:
                 handlers[jt.rpdo.cob_id] = functools.partial(self._on_rpdo, jt)
             for number, base in cob_ids.RPDO_BASE.items():
@@ -212,6 +217,7 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
                 else:  # no such RPDO (RPDO2-4 of this EDS), or not the one mapped: no use for it
                     handlers.setdefault(base + n, self._unused_rpdo)
         self._handlers, self._own_ids = handlers, frozenset(own)
+        self._event_joints = [jt for jt in self.joints if jt.event_tpdos and jt.operational]
 
     def _not_operational(self, msg: can.Message) -> None:
         self.report.wire.not_operational += 1
@@ -240,6 +246,7 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
         jt.node.set_data(0x1001, 0, bytes([register]))
         log.warning("drive %s (node %d): fault 0x%04X: %s", self.config.joints[jt.index].name, jt.node.id, code, text)
         jt.node.emcy.send(code, register)
+        self._state_changed(jt)  # the statusword after the EMCY, where it is event-driven
 
     def _fault_reset(self, jt: _Joint) -> None:
         """A fault reset left FAULT: error register cleared, the error-reset EMCY (CiA 301)."""

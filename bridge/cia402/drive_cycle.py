@@ -63,6 +63,7 @@ class DriveCycle:
         self.report.syncs += 1
         joints = self.joints
         k = self._k = self._k + 1  # this SYNC's index: it samples t_k; the step before ends there
+        self._sync_us += self._cycle_us
         if k > 0:
             limit = self.config.timing.rpdo_missing_periods
             lockstep = self.mode == "lockstep"
@@ -88,6 +89,8 @@ class DriveCycle:
         if changed:
             self._arm_sync_watchdog()
         self._send_tpdos()  # after a plant failure too: the statusword tells the master
+        if self._event_joints:
+            self._events_after_sync()
 
     def _advance(self) -> None:
         """Step the FMU over [t_k-1, t_k] (k: this SYNC) with the torque the actuation timing gives."""

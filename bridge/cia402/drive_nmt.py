@@ -17,6 +17,7 @@ from canopen.nmt import COMMAND_TO_STATE, NMT_STATES
 
 from bridge.cia402 import cob_ids
 from bridge.cia402 import profile as cia402
+from bridge.cia402.drive_events import EventTpdo
 from bridge.cia402.pdo import PdoLayout, PdoLayoutError
 from bridge.cia402.profile import EMCY_SOFTWARE, State
 from plant_fmu.plant import PlantError
@@ -66,6 +67,7 @@ class DriveNmt:
                 self._read_pdo_maps(jt)
                 if first:  # a session starts (a failed plant reset is not retried within it)
                     self._start_simulation(jt)
+                self._send_events(jt)  # CiA 301: event-driven TPDOs go on entering OPERATIONAL
             elif old == "OPERATIONAL" and new != "OPERATIONAL":
                 self._leave_operational(jt)
         self._running = self._running and any(jt.operational for jt in self.joints)
@@ -81,7 +83,7 @@ class DriveNmt:
         node.tpdo.read()
         node.rpdo.read()
         jt.operational = True
-        jt.tpdos = []
+        jt.tpdos, jt.event_tpdos = [], []
         for m in node.tpdo.map.values():
             if m.enabled and m.map:
                 try:
@@ -94,7 +96,11 @@ class DriveNmt:
                 sources = tuple(PROCESS_DATA.get(index, ("od", self._od_value(node, index, sub)))
                                 for index, sub in layout.objects)
                 frame = can.Message(arbitration_id=m.cob_id, is_extended_id=False, data=bytes(layout.length))
-                jt.tpdos.append((layout.pack, _values_of(sources), frame, self.sent.queue(m.cob_id)))
+                entry = (layout.pack, _values_of(sources), frame, self.sent.queue(m.cob_id))
+                if m.trans_type in cia402.EVENT_TRANSMISSIONS:  # on change, inhibit time, event timer
+                    jt.event_tpdos.append(EventTpdo(*entry, m))
+                else:  # every SYNC (the synchronous types are all taken as 1)
+                    jt.tpdos.append(entry)
         jt.rpdo = None
         for m in node.rpdo.map.values():
             if not (m.enabled and m.map):

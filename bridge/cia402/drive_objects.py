@@ -121,6 +121,7 @@ class DriveObjects:
             self._arm_sync_watchdog()
         if was_fault and machine.state is not State.FAULT:
             self._fault_reset(jt)
+        self._state_changed(jt)
         return None
 
     def _enable_problem(self, jt) -> str | None:

@@ -44,6 +44,7 @@ from bridge.cia402 import profile as cia402
 from bridge.cia402.codec import Cia402Codec
 from bridge.cia402.config import Cia402Config as DriveConfig, object_dictionary
 from bridge.cia402.cyclic import ECHOES_KEPT, CyclicExchange, sync_frames
+from bridge.cia402.event_status import EventStatus
 from bridge.cia402.pdo import PdoLayout, cycle_frame_lengths
 from bridge.cia402.plausibility import Plausibility
 from bridge.cia402.startup import Cia402Startup
@@ -65,7 +66,7 @@ def _notifying(bus: can.BusABC, listener: can.Listener) -> Iterator[None]:
         notifier.stop(2.0)
 
 
-class Cia402Master(CyclicStart, PlantSideViews, Cia402Startup, CyclicExchange, Watchdogs):
+class Cia402Master(CyclicStart, PlantSideViews, Cia402Startup, CyclicExchange, EventStatus, Watchdogs):
     """HardwareInterface over a CAN bus. One instance per bus; start() may be called again after stop().
 
     diagnostics: where the plant side's true state comes from when it is in this process (the
@@ -123,7 +124,8 @@ class Cia402Master(CyclicStart, PlantSideViews, Cia402Startup, CyclicExchange, W
         self.clamped_commands = 0
         # every frame received is counted once: handled here, or ignored (self.wire), or rejected:
         # it stopped the run (a second TPDO in a period, a SYNC or command not this master's)
-        self.frames_handled = dict.fromkeys(("tpdo", "sync", "heartbeat", "emcy"), 0)
+        self.frames_handled = dict.fromkeys(("tpdo", "sync", "heartbeat", "emcy")
+                                            + (("event_tpdo",) if self.config.pdo.on_change else ()), 0)
         self.rejected_frames = dict.fromkeys(("extra_tpdo", "foreign_sync", "foreign_command"), 0)
         self.implausible_periods = 0  # periods whose TPDO values failed bridge.cia402.plausibility
         self.master_stalls = 0  # heartbeat checks after this thread had not run for longer than their slack
@@ -131,7 +133,11 @@ class Cia402Master(CyclicStart, PlantSideViews, Cia402Startup, CyclicExchange, W
         self._applied = self._pending = np.zeros(self.n_joints)  # N m: applied, and sent for the next SYNC
         self._cyclic_start = time.monotonic()
         self._tpdo_seen: dict[int, float] = {}  # real time: cob_id -> when it last came (monotonic)
+        self._status_values: dict[int, tuple] = {}  # event_status: none until the cyclic exchange starts
+        self._status_seen: dict[int, float] = {}
+        self._status_allowed_periods: int | None = None
         self._statusword = [0] * self.n_joints
+        self._enabled_statusword = [0] * self.n_joints  # read over SDO by the enable sequence
         self._counts = [0] * self.n_joints
         self._units = [0] * self.n_joints
         self._last_values: dict[int, tuple] = {}  # cob_id -> unpacked TPDO of the period served
@@ -161,6 +167,7 @@ class Cia402Master(CyclicStart, PlantSideViews, Cia402Startup, CyclicExchange, W
         self._started = True
         self._cyclic_start = self._begin_cyclic()  # every clock of the cyclic exchange from here on
         self._hb_reference = self._hb_checked = time.time()
+        self._start_event_tpdos()
         if self.mode == "realtime":
             # the first TPDOs get half a second (the SYNC task and the drives start up)
             first = time.monotonic() + max(0.0, 0.5 - self.config.timing.tpdo_missing_periods * self.period_s)
@@ -191,13 +198,15 @@ class Cia402Master(CyclicStart, PlantSideViews, Cia402Startup, CyclicExchange, W
 
     def _build_tables(self) -> None:
         """The hot path's layouts, from the PDO maps canopen configured."""
-        self._tpdo_table = {}  # cob_id -> (joint, layout)
+        self._tpdo_table = {}  # cob_id -> (joint, layout): the TPDOs of every SYNC
+        self._event_tpdos = {}  # cob_id -> (joint, layout): the event-driven ones (status = "on_change")
         self._pick_state = []  # per joint, flat: (cob, index in its TPDO) of position, velocity, statusword
         for j, node in enumerate(self.nodes):
             where = {}
-            for number in cia402.TPDO_LAYOUT:
+            for number in cia402.tpdo_layout(self.config.pdo.on_change):
                 layout = PdoLayout(node.tpdo[number])
-                self._tpdo_table[layout.cob_id] = (j, layout)
+                event = node.tpdo[number].trans_type in cia402.EVENT_TRANSMISSIONS
+                (self._event_tpdos if event else self._tpdo_table)[layout.cob_id] = (j, layout)
                 for index, _ in layout.objects:
                     where[index] = (layout.cob_id, layout.position(index))
             self._pick_state.append(sum((where[i] for i in (cia402.POSITION_ACTUAL, cia402.VELOCITY_ACTUAL,
@@ -229,8 +238,8 @@ class Cia402Master(CyclicStart, PlantSideViews, Cia402Startup, CyclicExchange, W
         self._answered = dict.fromkeys(self._expected, 0)  # real time: TPDOs per cob_id since the first SYNC
         self._rpdo_lengths = {layout.cob_id: layout.length for layout, _, _ in self._rpdo_layouts}
         # what this master takes (its own ids too: what comes on them is an echo or forged)
-        self._wanted_ids = (self._own_ids | self._expected | self._heartbeat_ids | self._emcy_ids
-                            | {cob_ids.SDO_TX_BASE + node.id for node in self.nodes})
+        self._wanted_ids = (self._own_ids | self._expected | set(self._event_tpdos) | self._heartbeat_ids
+                            | self._emcy_ids | {cob_ids.SDO_TX_BASE + node.id for node in self.nodes})
 
     # --- the cycle ------------------------------------------------------------------------------
     def _t(self) -> float:

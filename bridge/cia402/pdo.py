@@ -54,15 +54,18 @@ class PdoLayout:
             raise PdoLayoutError(f"{self.name} does not map 0x{index:04X}:{subindex:02X}") from None
 
 
-def map_pdos(node, actuation: str) -> list:
-    """The node's PDO maps as this project configures them (profile.TPDO_LAYOUT, RPDO_LAYOUT; COB-IDs
-    by CiA 301; TPDOs on every SYNC, RPDOs by actuation timing), set in canopen's PdoMaps, not sent:
-    the master save()s them to the drive over SDO, the DBC reads its frames from them."""
+def map_pdos(node, actuation: str, pdo=None) -> list:
+    """The node's PDO maps as this project configures them (profile.tpdo_layout of the drive file's
+    [pdo], RPDO_LAYOUT; COB-IDs by CiA 301; TPDOs on every SYNC, or the status TPDO event-driven
+    with its inhibit time and event timer; RPDOs by actuation timing), set in canopen's PdoMaps, not
+    sent: the master save()s them to the drive over SDO, the DBC reads its frames from them. pdo:
+    bridge.cia402.config.PdoMapping (None: the default, everything on SYNC)."""
     from bridge.cia402 import cob_ids, profile
 
+    on_change = pdo is not None and pdo.on_change
     maps = []
     for pdos, layout, base, transmission in (
-            (node.tpdo, profile.TPDO_LAYOUT, cob_ids.TPDO_BASE, profile.TPDO_TRANSMISSION_EVERY_SYNC),
+            (node.tpdo, profile.tpdo_layout(on_change), cob_ids.TPDO_BASE, profile.TPDO_TRANSMISSION_EVERY_SYNC),
             (node.rpdo, profile.RPDO_LAYOUT, cob_ids.RPDO_BASE, profile.RPDO_TRANSMISSION[actuation])):
         for number, objects in layout.items():
             pdo_map = pdos[number]
@@ -71,6 +74,10 @@ def map_pdos(node, actuation: str) -> list:
                 pdo_map.add_variable(index)
             pdo_map.cob_id = base[number] + node.id
             pdo_map.trans_type = transmission
+            if on_change and pdos is node.tpdo and number == profile.STATUS_TPDO:
+                pdo_map.trans_type = profile.TPDO_TRANSMISSION_EVENT
+                pdo_map.inhibit_time = pdo.inhibit_100us  # canopen writes 0x18xx:03 (100 us) and :05 (ms)
+                pdo_map.event_timer = pdo.status_event_timer_ms
             pdo_map.enabled = True
             maps.append(pdo_map)
     return maps
@@ -81,16 +88,23 @@ def mapped_length(od, objects) -> int:
     return sum(len(od[index]) for index in objects) // 8
 
 
-def cycle_frame_lengths(config, od=None) -> list[int]:
+def cycle_frame_lengths(config, od=None) -> list:
     """Data lengths of one CST cycle: SYNC (1 byte: its counter), then per joint its TPDOs and RPDOs as the
-    master maps them (profile.TPDO_LAYOUT, RPDO_LAYOUT), sized from the object dictionary (the
-    configured EDS's by default)."""
+    master maps them (profile.tpdo_layout, RPDO_LAYOUT), sized from the object dictionary (the
+    configured EDS's by default). An event-driven status TPDO (on_change) is a busload.EventFrame:
+    counted at its worst-case rate, once per max(inhibit time, period)."""
     import canopen
 
+    from bridge.busload import EventFrame
     from bridge.cia402 import profile
 
     if od is None:
         od = canopen.import_od(str(config.eds_path), config.joints[0].node_id)
-    per_joint = [mapped_length(od, objects) for layout in (profile.TPDO_LAYOUT, profile.RPDO_LAYOUT)
-                 for objects in layout.values()]
+    pdo = config.pdo
+    per_joint: list = []
+    for number, objects in profile.tpdo_layout(pdo.on_change).items():
+        length = mapped_length(od, objects)
+        event = pdo.on_change and number == profile.STATUS_TPDO
+        per_joint.append(EventFrame(length, pdo.inhibit_100us * 1e-4) if event else length)
+    per_joint += [mapped_length(od, objects) for objects in profile.RPDO_LAYOUT.values()]
     return [1] + per_joint * len(config.joints)

@@ -40,10 +40,24 @@ SUPPORTED_CST = 1 << 9
 TPDO_LAYOUT = {1: (POSITION_ACTUAL, VELOCITY_ACTUAL), 2: (STATUSWORD, TORQUE_ACTUAL)}
 RPDO_LAYOUT = {1: (CONTROLWORD, TARGET_TORQUE)}
 TPDO_TRANSMISSION_EVERY_SYNC = 1
+# [pdo] status = "on_change" (bridge.cia402.config.PdoMapping): TPDO2 the statusword alone, event-driven
+# (CiA 301 transmission type 255, manufacturer specific: here "on change", within its inhibit time
+# 0x1801:03, in 100 us, and again after its event timer 0x1801:05, in ms)
+STATUS_TPDO = 2
+TPDO_LAYOUT_STATUS_ON_CHANGE = {1: (POSITION_ACTUAL, VELOCITY_ACTUAL), STATUS_TPDO: (STATUSWORD,)}
+TPDO_TRANSMISSION_EVENT = 255
+EVENT_TRANSMISSIONS = (254, 255)  # CiA 301: event-driven (manufacturer specific, device profile specific)
+TPDO_COMMUNICATION = 0x1800  # + PDO number - 1: the TPDO communication records
+COM_INHIBIT_TIME, COM_EVENT_TIMER = 3, 5  # their subindices
 # RPDO transmission type by actuation timing: synchronous RPDOs are taken over at the next SYNC
 # (the torque acts from t_k+1), asynchronous ones at once (the torque acts over [t_k, t_k+1]).
 RPDO_TRANSMISSION = {"next_period": 1, "immediate": 255}
 ACTUATION_BY_RPDO_TRANSMISSION = {1: "next_period", 255: "immediate"}
+
+
+def tpdo_layout(on_change_status: bool) -> dict[int, tuple[int, ...]]:
+    """TPDO number -> mapped objects, per the drive file's [pdo] status."""
+    return TPDO_LAYOUT_STATUS_ON_CHANGE if on_change_status else TPDO_LAYOUT
 
 # --- EMCY error codes (CiA 301) ----------------------------------------------------------------
 EMCY_ERROR_RESET = 0x0000  # "error reset or no error": sent when a fault is reset

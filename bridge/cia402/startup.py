@@ -77,7 +77,7 @@ class Cia402Startup:
         self._write(j, node, cia402.MAX_TORQUE, "max torque, per mille", int(self.codec.max_torque_permille[j]))
         if cia402.SIMULATION_START_TIME in node.object_dictionary:
             self._write(j, node, cia402.SIMULATION_START_TIME, "simulation start time, s", float(t0))
-        for pdo_map in map_pdos(node, self.actuation):
+        for pdo_map in map_pdos(node, self.actuation, self.config.pdo):
             with self._sdo_step(j, f"the mapping of {pdo_map.name}"):
                 pdo_map.save()  # canopen: the communication and mapping records over SDO
         self._write(j, node, cia402.HEARTBEAT_PRODUCER, "producer heartbeat time, ms",
@@ -100,3 +100,4 @@ class Cia402Startup:
                 raise DriveSetupError(f"{self._who(j)}: controlword 0x{controlword:02X} should lead to "
                                       f"{expected.value!r}, the drive is in {state.value!r} "
                                       f"(statusword 0x{statusword:04X})")
+        self._enabled_statusword[j] = statusword  # the newest until an event-driven status TPDO comes

@@ -25,12 +25,13 @@ _ENABLED_MASK, _ENABLED_PATTERN = cia402.OPERATION_ENABLED_MASK, cia402.OPERATIO
 class Watchdogs:
     def _check_drives(self, t: float) -> None:
         values = self._last_values
+        statuses = self._status_values or values  # event-driven status TPDOs: the newest of each
         counts, units, statuswords = self._counts, self._units, self._statusword
         limited = False
         for j, (pc, pi, vc, vi, sc, si) in enumerate(self._pick_state):
             counts[j] = values[pc][pi]
             units[j] = values[vc][vi]
-            statusword = statuswords[j] = values[sc][si]
+            statusword = statuswords[j] = statuses[sc][si]
             if statusword & _SW_INTERNAL_LIMIT:
                 limited = True
             if statusword & _ENABLED_MASK != _ENABLED_PATTERN:  # not is_operation_enabled(statusword)
@@ -42,6 +43,8 @@ class Watchdogs:
             j, text = implausible
             self.implausible_periods += 1
             raise SafeStop(f"t = {t:.6f} s: {self._who(j)} TPDOs not plausible: {text} (a forged or corrupted frame?)")
+        if self._status_allowed_periods is not None:
+            self._check_status_periods(t)
         self._check_heartbeats(t)
 
     def _not_enabled(self, t: float, j: int, statusword: int):

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from bridge.busload import BusLoadError
+from bridge.cia402.config import PdoMapping
 from bridge.cia402.profile import State
 from bridge.drive_config import DriveConfigError, load_drive_config
 from bridge.inprocess import InProcessBus
@@ -220,8 +221,8 @@ def test_a_bus_that_does_not_step_stops_the_plant_for_every_bus():
 def test_the_load_is_checked_per_bus():
     three = load_drive_config(DRIVES / "virtual_six_joint_three_buses.toml")
     assert [load.percent for load in check_bus_loads(three, 0.001)] == pytest.approx([71.5] * 3)
-    two = load_drive_config(DRIVES / "virtual_six_joint_two_buses.toml")
-    with pytest.raises(BusLoadError) as error:
+    two = dataclasses.replace(load_drive_config(DRIVES / "virtual_six_joint_two_buses.toml"), pdo=PdoMapping())
+    with pytest.raises(BusLoadError) as error:  # the statusword on every SYNC: test_six_joint_buses has on_change
         check_bus_loads(two, 0.001)
     assert str(error.value).startswith(f"{two.path}: buses[0].max_load_percent: bus arm: 10 frames per 1 ms period "
                                        "need 1040 bits")
