@@ -5,9 +5,10 @@
     config    its part of the drive file (EDS, timings, node ids, scaling)
     codec     SI units <-> wire integers: the only place scaling and quantization happen
     pdo       the per-frame struct layout compiled from canopen's PDO maps
-    master    controller side: the HardwareInterface over the bus
+    master    controller side: the HardwareInterface over the bus (with startup, cyclic, event_status,
+              watchdogs, plausibility)
     drive     plant side: the virtual drives around one plant FMU (with drive_nmt, drive_cycle,
-              drive_objects, drive_report)
+              drive_events, drive_objects, drive_report)
     dbc       the DBC of a setup's frames; data/ holds the EDS and the shipped DBC
 
 PROTOCOL is what bridge.protocols hands out for `protocol = "cia402"`. Modules that need python-can

@@ -221,7 +221,8 @@ class CyclicExchange:
         self._complete_times = (self._sync_time, timestamp)
 
     def _other(self, msg: can.Message) -> None:
-        """Everything but this period's TPDOs: heartbeats and EMCY to canopen, the rest counted."""
+        """Everything but this period's TPDOs: heartbeats and EMCY to canopen, event-driven TPDOs to
+        event_status, the rest counted."""
         if is_unsupported(msg):
             self.wire.unsupported_frame += 1
             return

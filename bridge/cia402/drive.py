@@ -6,7 +6,8 @@ time. Each node follows its own NMT state (drive_nmt); the SDO side of the objec
 the checks of what a master may write when, is drive_objects.
 
 canopen does NMT, SDO (server), the heartbeat producer, EMCY and reads the PDO maps the master
-configured; the per-SYNC PDO frames are packed with bridge.cia402.pdo layouts from those maps. Frames are
+configured; the PDO frames are packed with bridge.cia402.pdo layouts from those maps (event-driven
+TPDOs, with their inhibit time and event timer: drive_events). Frames are
 read by poll() in the caller's thread (the main thread of `sofntsm drive`, a thread of bridge.inprocess),
 or handed to handle() by a synchronous bus (bridge.lockstep): no Notifier thread in between. Every
 frame handle() is given is counted once in the DriveReport (drive_report): taken, or ignored by why.

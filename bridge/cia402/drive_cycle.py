@@ -1,6 +1,6 @@
 """The virtual drives' cycle: RPDOs (controlword, target torque clamped to 0x6072), and on each
-SYNC the RPDO watchdog, one plant step over the period and the TPDOs of the OPERATIONAL nodes;
-the SYNC watchdog.
+SYNC the RPDO watchdog, one plant step over the period and the TPDOs of the OPERATIONAL nodes
+(those of every SYNC, then the event-driven ones that are due: drive_events); the SYNC watchdog.
 
 On SYNC k+1 the drives take the torque the RPDOs of period k commanded (per the actuation timing
 their RPDO transmission type gives: 255 "immediate", it acts over [t_k, t_k+1]; 1 "next_period",

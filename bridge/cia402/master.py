@@ -10,8 +10,9 @@ is the torque the drives apply from them.
 
 Faults end the run in the safe state: a SafeStop with a clear message when a joint's TPDOs are
 missing past their timeout, a heartbeat is lost or reports a state other than OPERATIONAL, a drive
-reports a fault or leaves operation enabled, or the torque is not finite (it never reaches the
-wire). run_loop then calls stop(): zero torque and "disable operation" to every drive.
+reports a fault or leaves operation enabled, its event-driven status TPDO (the drive file's [pdo]
+status = "on_change") stops coming (event_status), or the torque is not finite (it never reaches
+the wire). run_loop then calls stop(): zero torque and "disable operation" to every drive.
 
 Forged or corrupted frames (CAN has no authentication) stop the run rather than feed it: TPDO
 values a joint cannot have (bridge.cia402.plausibility), a second TPDO of a joint in a period, a
@@ -20,7 +21,8 @@ Other unexpected frames are counted (bridge.wire) and ignored; every frame recei
 once (report()["frames_received"]). On socketcan the kernel lets through only the ids it uses.
 
 In parts, one job each: start-up and enable (startup), the cyclic exchange in lockstep and in real
-time (cyclic), the watchdogs (watchdogs), the report (bridge.statistics); this module holds the
+time (cyclic), the event-driven status TPDOs (event_status), the watchdogs (watchdogs), the report
+(bridge.statistics); this module holds the
 life cycle (start, read, write, stop), the hot path's tables and the safe state."""
 
 from __future__ import annotations
