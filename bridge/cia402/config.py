@@ -222,12 +222,14 @@ def check_eds_event_status(eds_path: Path, node_id: int) -> None:
     """status = "on_change" needs the status TPDO's inhibit time and event timer (0x1801:03, :05)
     writable in the EDS: canopen's PdoMap.save() skips an entry it cannot write, and the drive would
     then send its statusword by its own timing (or never). Else SpecError on pdo.status."""
+    from canopen.objectdictionary import ODRecord
+
     from bridge.cia402 import profile
 
     record = profile.TPDO_COMMUNICATION + profile.STATUS_TPDO - 1
-    od = object_dictionary(eds_path, node_id)
+    communication = object_dictionary(eds_path, node_id).get(record)  # check_eds found it there
     for subindex, name in ((profile.COM_INHIBIT_TIME, "inhibit time"), (profile.COM_EVENT_TIMER, "event timer")):
-        entry = getattr(od[record], "get", lambda _: None)(subindex) if record in od else None
+        entry = communication.get(subindex) if isinstance(communication, ODRecord) else None
         if entry is None or not entry.writable:
             raise SpecError("pdo.status", f"on_change needs 0x{record:04X}:{subindex:02X} ({name}) writable, "
                                           f"which the EDS {eds_path} does not declare")

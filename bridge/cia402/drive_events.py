@@ -44,12 +44,12 @@ class DriveEvents:
         counts, units = self._wire_state
         return counts[j], units[j], self._statusword(jt), self._applied[j]
 
-    def _send_events(self, jt, data: tuple | None = None) -> None:
-        """Send those of jt's event TPDOs that are due (module docstring); data: the process data."""
+    def _send_events(self, jt) -> None:
+        """Send those of jt's event TPDOs that are due (module docstring)."""
         if not jt.operational:  # CiA 301: no PDOs outside OPERATIONAL
             return
         now = self._event_clock_us()
-        data = data or self._process_data(jt)
+        data = self._process_data(jt)
         for event in jt.event_tpdos:
             payload = event.pack(*event.values(data))
             last = event.last_us

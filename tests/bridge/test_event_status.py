@@ -264,3 +264,16 @@ def test_a_forged_status_tpdo_that_is_not_operation_enabled_stops_the_run(paper,
     assert (f"joint 'elbow' (node 2) left operation enabled: it is in 'switched on' (statusword "
             f"0x{switched_on:04X})") in result.safe_stop
     assert states == SAFE
+
+
+def test_the_dbc_describes_the_status_tpdo_as_mapped():
+    config = load_drive_config(TWO_BUSES)
+    database = protocols.for_config(config).database(config)
+    status = database.get_message_by_name("TPDO2_elbow")
+    assert status.length == 2 and [s.name for s in status.signals] == ["elbow_statusword"]
+    assert "event-driven (transmission type 255)" in status.comment and "event timer 100 ms" in status.comment
+    assert database.decode_message(status.frame_id, (0x1237).to_bytes(2, "little")) == {"elbow_statusword": 0x1237}
+    every_sync = protocols.for_config(config).database(dataclasses.replace(config, pdo=PdoMapping()))
+    tpdo2 = every_sync.get_message_by_name("TPDO2_elbow")
+    assert tpdo2.length == 4 and [s.name for s in tpdo2.signals] == ["elbow_statusword", "elbow_torque_actual"]
+    assert tpdo2.comment is None
