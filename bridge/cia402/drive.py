@@ -75,6 +75,7 @@ class _Joint:
         self.rpdo_missed = 0  # SYNCs in a row without one
         self.enabled_at_sync = False
         self.last_rpdo = 0.0  # monotonic s (real time)
+        self.rpdo_overdue = 0  # real time: periods without RPDO found at a SYNC, judged once the queue is read
 
 
 class _RecordingNetwork(canopen.Network):
@@ -134,6 +135,7 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle, DriveEvents):
         self._own_ids: frozenset[int] = frozenset()
         self._was_operational = False
         self._sync_armed = False
+        self._rpdo_overdue = False  # real time: some drive's RPDO overdue, to judge with the queue read
         self._sync_timeout_s = config.timing.lockstep_sync_timeout_ms / 1e3
         self._rebuild_tables()
 
@@ -159,9 +161,15 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle, DriveEvents):
         """Handle at most one frame, waiting up to timeout_s (less when the SYNC watchdog is due).
         True if it came from another node: the drives' own frames echoed back (udp_multicast
         delivers a sender's frames to itself) are no sign of a master."""
-        if self._sync_armed and timeout_s > 0:
-            timeout_s = max(0.0, min(timeout_s, self._last_sync + self._sync_timeout_s - time.monotonic()))
-        msg = self.bus.recv(timeout_s)
+        msg = None
+        if self._rpdo_overdue:  # real time: the RPDO watchdog waits for what is queued (drive_cycle)
+            msg = self.bus.recv(0.0)
+            if msg is None:
+                self._guarded("the RPDO watchdog", self._judge_overdue_rpdos)
+        if msg is None:
+            if self._sync_armed and timeout_s > 0:
+                timeout_s = max(0.0, min(timeout_s, self._last_sync + self._sync_timeout_s - time.monotonic()))
+            msg = self.bus.recv(timeout_s)
         if msg is not None:
             self.handle(msg)
         self.check_watchdogs()  # (a SYNC just handled has moved _last_sync)
@@ -169,11 +177,14 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle, DriveEvents):
 
     def check_watchdogs(self) -> None:
         """The SYNC watchdog: drives with torque enabled fault when SYNC stays away too long."""
+        if self._sync_armed and time.monotonic() >= self._last_sync + self._sync_timeout_s:
+            self._guarded("the SYNC watchdog", self._sync_lost)
+
+    def _guarded(self, what: str, watchdog: Callable[[], None]) -> None:
         try:
-            if self._sync_armed and time.monotonic() >= self._last_sync + self._sync_timeout_s:
-                self._sync_lost()
+            watchdog()
         except Exception as error:  # e.g. the bus refusing the EMCY: the drives still end in fault
-            self._internal_error("the SYNC watchdog", error)
+            self._internal_error(what, error)
 
     def handle(self, msg: can.Message) -> None:
         """One frame (from poll(), or from a synchronous bus in the sender's thread), counted once."""

@@ -1,6 +1,7 @@
 """The virtual drives' cycle: RPDOs (controlword, target torque clamped to 0x6072), and on each
-SYNC the RPDO watchdog, one plant step over the period and the TPDOs of the OPERATIONAL nodes
-(those of every SYNC, then the event-driven ones that are due: drive_events); the SYNC watchdog.
+SYNC the RPDO watchdog (real time: judged once the receive queue is read, see _on_sync), one plant
+step over the period and the TPDOs of the OPERATIONAL nodes (those of every SYNC, then the
+event-driven ones that are due: drive_events); the SYNC watchdog.
 
 On SYNC k+1 the drives take the torque the RPDOs of period k commanded (per the actuation timing
 their RPDO transmission type gives: 255 "immediate", it acts over [t_k, t_k+1]; 1 "next_period",
@@ -38,7 +39,10 @@ class DriveCycle:
         else:
             self._apply_controlword(jt, cw)
         jt.rpdo_seen = True
-        jt.last_rpdo = self._last_sync if self.mode == "lockstep" else time.monotonic()
+        if self.mode == "lockstep":
+            jt.last_rpdo = self._last_sync
+        else:
+            jt.last_rpdo, jt.rpdo_overdue = time.monotonic(), 0
         if machine.state is not _ENABLED:  # not torque_enabled
             self._zero(jt)
             return
@@ -48,6 +52,15 @@ class DriveCycle:
         if jt.limited:
             self.report.clamped[jt.index] += 1
         jt.target = clamped
+
+    def _judge_overdue_rpdos(self) -> None:
+        """Real time, with nothing left in the receive queue: a drive whose RPDO is still overdue
+        (none came since the SYNC that found it missing) faults."""
+        self._rpdo_overdue = False
+        for jt in self.joints:
+            if jt.rpdo_overdue and jt.machine.state is _ENABLED:
+                self._fault(jt, cia402.EMCY_RPDO_TIMEOUT, f"no RPDO for {jt.rpdo_overdue} periods")
+            jt.rpdo_overdue = 0
 
     def _t_at(self, k: int) -> float:
         return self._t_base + (k - self._k_base) * self._dt  # never accumulated
@@ -71,10 +84,18 @@ class DriveCycle:
                 if jt.enabled_at_sync and jt.machine.state is _ENABLED:
                     if lockstep:  # periods are SYNCs
                         jt.rpdo_missed = 0 if jt.rpdo_seen else jt.rpdo_missed + 1
+                        if jt.rpdo_missed >= limit:
+                            self._fault(jt, cia402.EMCY_RPDO_TIMEOUT, f"no RPDO for {jt.rpdo_missed} periods")
                     else:  # periods of wall clock (> 0 while enabled): SYNCs may come in bursts after a stall
                         jt.rpdo_missed = int((self._last_sync - jt.last_rpdo) / self._dt)
-                    if jt.rpdo_missed >= limit:
-                        self._fault(jt, cia402.EMCY_RPDO_TIMEOUT, f"no RPDO for {jt.rpdo_missed} periods")
+                        if jt.rpdo_missed >= 2 * limit:  # the queue not read empty for that long either:
+                            # a drive that cannot keep up is no safer
+                            self._fault(jt, cia402.EMCY_RPDO_TIMEOUT, f"no RPDO for {jt.rpdo_missed} periods")
+                        elif jt.rpdo_missed >= limit and not jt.rpdo_overdue:
+                            # judged once what waits in the queue is read (poll): after a stall of
+                            # this process the RPDO may wait right behind this SYNC
+                            jt.rpdo_overdue = jt.rpdo_missed
+                            self._rpdo_overdue = True
                 jt.rpdo_seen = False
             if self._plant_failed is None and self._dt > 0:
                 self._advance()
