@@ -207,6 +207,24 @@ def test_a_status_tpdo_that_stops_coming_stops_the_run_after_three_event_timers(
     assert states == SAFE
 
 
+def test_real_time_the_status_tpdos_are_taken_as_they_come(paper, config):
+    """Real time, event timer 100 ms: each drive's statusword again every 100 ms of wall clock, taken
+    between the periods' TPDO1s, none an "extra TPDO"; the run ends normally (the other watchdogs
+    wide: a loaded machine stalls threads for tens of ms)."""
+    scenario = paper.with_duration(1.0)
+    timing = with_timing(on_change(config, status_event_timer_ms=100), tpdo_missing_periods=500,
+                         sync_missing_periods=500, rpdo_missing_periods=500)
+    with InProcessBus(scenario, timing, mode="realtime") as setup:
+        started = time.monotonic()
+        result = run(scenario, setup.master)
+        elapsed = time.monotonic() - started
+        frames = setup.master.report()["frames_received"]
+    assert result.safe_stop is None, result.safe_stop
+    assert frames["rejected"]["extra_tpdo"] == 0
+    # per drive one per 100 ms of the run, the enable's change within its inhibit time aside
+    assert 2 * 8 <= frames["handled"]["event_tpdo"] <= 2 * (elapsed / 0.1 + 2)
+
+
 def test_real_time_a_status_tpdo_that_stops_coming_stops_the_run_by_the_wall_clock(paper, config):
     scenario = paper.with_duration(3.0)
     # the other watchdogs wide: the status TPDO's liveness (3 x 100 ms) is what this shows
