@@ -6,7 +6,8 @@ time. Each node follows its own NMT state (drive_nmt); the SDO side of the objec
 the checks of what a master may write when, is drive_objects.
 
 canopen does NMT, SDO (server), the heartbeat producer, EMCY and reads the PDO maps the master
-configured; the per-SYNC PDO frames are packed with bridge.cia402.pdo layouts from those maps. Frames are
+configured; the PDO frames are packed with bridge.cia402.pdo layouts from those maps (event-driven
+TPDOs, with their inhibit time and event timer: drive_events). Frames are
 read by poll() in the caller's thread (the main thread of `sofntsm drive`, a thread of bridge.inprocess),
 or handed to handle() by a synchronous bus (bridge.lockstep): no Notifier thread in between. Every
 frame handle() is given is counted once in the DriveReport (drive_report): taken, or ignored by why.
@@ -37,6 +38,7 @@ from bridge.cia402.codec import Cia402Codec
 from bridge.cia402.cob_ids import count_unhandled
 from bridge.cia402.config import Cia402Config as DriveConfig, object_dictionary
 from bridge.cia402.drive_cycle import DriveCycle
+from bridge.cia402.drive_events import DriveEvents, EventTpdo
 from bridge.cia402.drive_nmt import DriveNmt
 from bridge.cia402.drive_objects import DriveObjects
 from bridge.cia402.drive_report import DriveFault, DriveReport
@@ -62,7 +64,8 @@ class _Joint:
         self.machine = DriveStateMachine()
         self.operational = False  # NMT OPERATIONAL, its PDO maps read
         # per TPDO: pack, the values of its objects from the process data, its frame, its payloads sent
-        self.tpdos: list[tuple[Callable, Callable, can.Message, deque]] = []
+        self.tpdos: list[tuple[Callable, Callable, can.Message, deque]] = []  # on every SYNC
+        self.event_tpdos: list[EventTpdo] = []  # event-driven (drive_events)
         self.rpdo: PdoLayout | None = None
         self.rpdo_controlword = self.rpdo_target = 0  # positions in the RPDO
         self.immediate = True  # actuation timing, from the RPDO transmission type
@@ -72,6 +75,7 @@ class _Joint:
         self.rpdo_missed = 0  # SYNCs in a row without one
         self.enabled_at_sync = False
         self.last_rpdo = 0.0  # monotonic s (real time)
+        self.rpdo_overdue = 0  # real time: periods without RPDO found at a SYNC, judged once the queue is read
 
 
 class _RecordingNetwork(canopen.Network):
@@ -87,7 +91,7 @@ class _RecordingNetwork(canopen.Network):
         super().send_message(can_id, data, remote)
 
 
-class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
+class VirtualDrives(DriveObjects, DriveNmt, DriveCycle, DriveEvents):
     """The virtual drives of all joints over one bus, around one PlantFmu.
 
     bus: an open python-can bus (the caller owns it). plant: parameters set, reset here at NMT start.
@@ -123,12 +127,15 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
         self._applied = [0] * n  # per mille, acting over the current period
         self._wire_state = ([0] * n, [0] * n)  # (counts, velocity units) last sampled
         self._last_sync = time.monotonic()
+        self._sync_us = 0  # lockstep: the SYNC periods served, us (drive_events' clock)
+        self._event_joints: list[_Joint] = []  # OPERATIONAL ones with event-driven TPDOs
         self._max_torque = [int(m) for m in self.codec.max_torque_permille]  # 0x6072 per joint, as configured
         self._plant_failed: str | None = None
         self._handlers: dict[int, callable] = {}
         self._own_ids: frozenset[int] = frozenset()
         self._was_operational = False
         self._sync_armed = False
+        self._rpdo_overdue = False  # real time: some drive's RPDO overdue, to judge with the queue read
         self._sync_timeout_s = config.timing.lockstep_sync_timeout_ms / 1e3
         self._rebuild_tables()
 
@@ -154,9 +161,15 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
         """Handle at most one frame, waiting up to timeout_s (less when the SYNC watchdog is due).
         True if it came from another node: the drives' own frames echoed back (udp_multicast
         delivers a sender's frames to itself) are no sign of a master."""
-        if self._sync_armed and timeout_s > 0:
-            timeout_s = max(0.0, min(timeout_s, self._last_sync + self._sync_timeout_s - time.monotonic()))
-        msg = self.bus.recv(timeout_s)
+        msg = None
+        if self._rpdo_overdue:  # real time: the RPDO watchdog waits for what is queued (drive_cycle)
+            msg = self.bus.recv(0.0)
+            if msg is None:
+                self._guarded("the RPDO watchdog", self._judge_overdue_rpdos)
+        if msg is None:
+            if self._sync_armed and timeout_s > 0:
+                timeout_s = max(0.0, min(timeout_s, self._last_sync + self._sync_timeout_s - time.monotonic()))
+            msg = self.bus.recv(timeout_s)
         if msg is not None:
             self.handle(msg)
         self.check_watchdogs()  # (a SYNC just handled has moved _last_sync)
@@ -164,11 +177,14 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
 
     def check_watchdogs(self) -> None:
         """The SYNC watchdog: drives with torque enabled fault when SYNC stays away too long."""
+        if self._sync_armed and time.monotonic() >= self._last_sync + self._sync_timeout_s:
+            self._guarded("the SYNC watchdog", self._sync_lost)
+
+    def _guarded(self, what: str, watchdog: Callable[[], None]) -> None:
         try:
-            if self._sync_armed and time.monotonic() >= self._last_sync + self._sync_timeout_s:
-                self._sync_lost()
+            watchdog()
         except Exception as error:  # e.g. the bus refusing the EMCY: the drives still end in fault
-            self._internal_error("the SYNC watchdog", error)
+            self._internal_error(what, error)
 
     def handle(self, msg: can.Message) -> None:
         """One frame (from poll(), or from a synchronous bus in the sender's thread), counted once."""
@@ -204,6 +220,7 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
             own.update((cob_ids.SDO_TX_BASE + n, cob_ids.HEARTBEAT_BASE + n, cob_ids.EMCY_BASE + n))
             own.update(base + n for base in cob_ids.TPDO_BASE.values())
             own.update(msg.arbitration_id for _, _, msg, _ in jt.tpdos)
+            own.update(event.msg.arbitration_id for event in jt.event_tpdos)
             if jt.rpdo is not None and jt.operational:
                 handlers[jt.rpdo.cob_id] = functools.partial(self._on_rpdo, jt)
             for number, base in cob_ids.RPDO_BASE.items():
@@ -212,6 +229,7 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
                 else:  # no such RPDO (RPDO2-4 of this EDS), or not the one mapped: no use for it
                     handlers.setdefault(base + n, self._unused_rpdo)
         self._handlers, self._own_ids = handlers, frozenset(own)
+        self._event_joints = [jt for jt in self.joints if jt.event_tpdos and jt.operational]
 
     def _not_operational(self, msg: can.Message) -> None:
         self.report.wire.not_operational += 1
@@ -240,6 +258,7 @@ class VirtualDrives(DriveObjects, DriveNmt, DriveCycle):
         jt.node.set_data(0x1001, 0, bytes([register]))
         log.warning("drive %s (node %d): fault 0x%04X: %s", self.config.joints[jt.index].name, jt.node.id, code, text)
         jt.node.emcy.send(code, register)
+        self._state_changed(jt)  # the statusword after the EMCY, where it is event-driven
 
     def _fault_reset(self, jt: _Joint) -> None:
         """A fault reset left FAULT: error register cleared, the error-reset EMCY (CiA 301)."""
