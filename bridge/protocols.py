@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     import can
     from cantools.database.can import Database
 
+    from bridge.busload import CycleFrame
     from bridge.drive_config import DriveConfig
     from bridge.timing import CycleTimes, Mode
     from core.hardware import WireCodec
@@ -181,8 +182,9 @@ class DriveProtocol(Protocol):
     def virtual_drives(self, bus: can.BusABC, plant: PlantFmu, config: DriveConfig, measurement: MeasurementStage,
                        mode: Mode) -> VirtualDrives: ...
 
-    def cycle_frame_lengths(self, config: DriveConfig) -> list[int]:
-        """Data bytes of each frame one control period puts on the bus (bridge.busload)."""
+    def cycle_frame_lengths(self, config: DriveConfig) -> list[CycleFrame]:
+        """Each frame one control period puts on the bus: its data bytes, or an event-driven frame
+        (bridge.busload.EventFrame) at its worst-case rate."""
 
     def database(self, config: DriveConfig) -> Database:
         """A cantools database of the setup's frames (python -m bridge.dbc writes it as a DBC)."""
