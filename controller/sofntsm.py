@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from math import copysign
 from typing import Literal
 
 import numpy as np
@@ -135,6 +136,8 @@ class Sofntsm(TrackingController):
         self._tau: list[float] = [0.0] * n
         self._v_hat: list[float] = [0.0, 0.0, 0.0]
         self._last: tuple | None = None  # what signals() reports, kept raw
+        if n == 2:
+            self.step = self._two_joint_step  # the same law without the loops (see there)
 
     def reset(self, t0: float, q0: np.ndarray, qdot0: np.ndarray) -> None:
         options = self.options
@@ -187,18 +190,94 @@ class Sofntsm(TrackingController):
 
         v_hat_used = self._v_hat
         norm_sigma = math.hypot(*sigma)
-        dt = self.period_s
         if norm_sigma >= self._epsilon:  # dead zone, (19)-(21)
-            v_hat = [v0 + dt * norm_sigma, v1 + dt * norm_sigma * norm_q, v2 + dt * norm_sigma * norm_qdot * norm_qdot]
-            cap = self._v_hat_max
-            self._v_hat = v_hat if cap == math.inf else [min(v, cap) for v in v_hat]
-        if len(tau) == 2:  # (12), unrolled: at two joints a comprehension costs more than the arithmetic
-            tau_next = [tau[0] + dt * tau_dot[0], tau[1] + dt * tau_dot[1]]
-        else:
-            tau_next = [x + dt * y for x, y in zip(tau, tau_dot)]  # (12)
+            self._adapt(norm_sigma, norm_q, norm_qdot)
+        dt = self.period_s
+        tau_next = [x + dt * y for x, y in zip(tau, tau_dot)]  # (12)
         self._tau = tau_next if self._tau_max is None else self._clamped(tau_next)
         self._last = (e, edot, eddot, s, sigma, lam, qddot_l, v_hat_used, tau_dot)
         return np.array(tau)
+
+    def _two_joint_step(self, t: float, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """step() for two joints (self.step then): the same law, term for term and in the same order,
+        with step()'s loop over the joints written out and the closed-form M0^-1 of
+        _torque_rate_from_terms inline, because at two joints the loops and calls cost more than the
+        arithmetic (benchmarks/bench_controller.py, benchmarks/HISTORY.md 2026-12-16)."""
+        (qd_1, qd_2), (qd_dot_1, qd_dot_2), (qd_ddot_1, qd_ddot_2), qd_dddot = self._reference_floats(t)
+        q_l, qdot_l = q.tolist(), qdot.tolist()
+        qddot_l = self._estimate(qdot_l)
+        (q_1, q_2), (qdot_1, qdot_2), (qddot_1, qddot_2) = q_l, qdot_l, qddot_l
+        norm_q, norm_qdot = math.hypot(q_1, q_2), math.hypot(qdot_1, qdot_2)
+        v0, v1, v2 = self._v_hat
+        rho = v0 + v1 * norm_q + v2 * norm_qdot * norm_qdot  # v0 + v1 ||q|| + v2 ||q'||^2, (13)
+
+        (alpha_1, k1_1, k2_1, beta_1), (alpha_2, k1_2, k2_2, beta_2) = self._joint_gains
+        e_1, e_2 = q_1 - qd_1, q_2 - qd_2
+        edot_1, edot_2 = qdot_1 - qd_dot_1, qdot_2 - qd_dot_2
+        eddot_1, eddot_2 = qddot_1 - qd_ddot_1, qddot_2 - qd_ddot_2
+        s_1, s_2 = edot_1 + alpha_1 * e_1, edot_2 + alpha_2 * e_2  # (7)
+        sdot_1, sdot_2 = eddot_1 + alpha_1 * edot_1, eddot_2 + alpha_2 * edot_2  # s' = e'' + alpha e'
+        # (9), (11) as TerminalLambda.evaluate gives them, per joint
+        ratio, ratio_less_one, mu, gamma1, gamma2 = self._lambda.constants
+        abs_s = abs(s_1)
+        sig_s = copysign(abs_s**ratio, s_1)
+        if abs_s < mu and sdot_1 + k1_1 * s_1 + k2_1 * sig_s != 0.0:  # |s| < mu, sigma_bar != 0
+            lam_1 = gamma1 * s_1 + gamma2 * copysign(s_1 * s_1, s_1)  # (9), 2nd case
+            lam_bar_1 = (gamma1 + 2.0 * gamma2 * abs_s) * sdot_1  # (11), 2nd case
+        else:
+            lam_1 = sig_s  # (9), 1st case
+            lam_bar_1 = ratio * abs_s**ratio_less_one * sdot_1 if s_1 != 0.0 else 0.0  # (11), 1st case
+        abs_s = abs(s_2)
+        sig_s = copysign(abs_s**ratio, s_2)
+        if abs_s < mu and sdot_2 + k1_2 * s_2 + k2_2 * sig_s != 0.0:
+            lam_2 = gamma1 * s_2 + gamma2 * copysign(s_2 * s_2, s_2)  # (9), 2nd case
+            lam_bar_2 = (gamma1 + 2.0 * gamma2 * abs_s) * sdot_2  # (11), 2nd case
+        else:
+            lam_2 = sig_s  # (9), 1st case
+            lam_bar_2 = ratio * abs_s**ratio_less_one * sdot_2 if s_2 != 0.0 else 0.0  # (11), 1st case
+        sigma_1, sigma_2 = sdot_1 + k1_1 * s_1 + k2_1 * lam_1, sdot_2 + k1_2 * s_2 + k2_2 * lam_2  # (8)
+        # Everything M0 multiplies in (13), as in step()
+        w_1 = (
+            qd_dddot[0] - alpha_1 * eddot_1 - (k1_1 * sdot_1 + k2_1 * lam_bar_1) - beta_1 * sigma_1
+            - rho * ((sigma_1 > 0.0) - (sigma_1 < 0.0))
+        )
+        w_2 = (
+            qd_dddot[1] - alpha_2 * eddot_2 - (k1_2 * sdot_2 + k2_2 * lam_bar_2) - beta_2 * sigma_2
+            - rho * ((sigma_2 > 0.0) - (sigma_2 < 0.0))
+        )
+
+        # The model part of (13): h0' + M0' M0^-1 (tau - h0) + M0 w
+        tau = self._tau
+        tau_1, tau_2 = tau
+        if self._float_terms is not None:
+            m11, m12, m22, h1, h2, md11, md12, md22, hd1, hd2 = self._float_terms(q_l, qdot_l, qddot_l)
+            r1, r2 = tau_1 - h1, tau_2 - h2
+            det = m11 * m22 - m12 * m12
+            a1, a2 = (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det  # M0^-1 (tau - h0)
+            tau_dot_1 = hd1 + md11 * a1 + md12 * a2 + m11 * w_1 + m12 * w_2
+            tau_dot_2 = hd2 + md12 * a1 + md22 * a2 + m12 * w_1 + m22 * w_2
+        else:
+            terms = self._dynamics_terms(q, qdot, np.array(qddot_l))
+            tau_dot_1, tau_dot_2 = _torque_rate(terms, self._solve_inertia, tau, (w_1, w_2))
+
+        v_hat_used = self._v_hat
+        norm_sigma = math.hypot(sigma_1, sigma_2)
+        if norm_sigma >= self._epsilon:  # dead zone, (19)-(21)
+            self._adapt(norm_sigma, norm_q, norm_qdot)
+        dt = self.period_s
+        tau_next = [tau_1 + dt * tau_dot_1, tau_2 + dt * tau_dot_2]  # (12)
+        self._tau = tau_next if self._tau_max is None else self._clamped(tau_next)
+        self._last = ((e_1, e_2), (edot_1, edot_2), (eddot_1, eddot_2), (s_1, s_2), (sigma_1, sigma_2),
+                      (lam_1, lam_2), qddot_l, v_hat_used, (tau_dot_1, tau_dot_2))
+        return np.array(tau)
+
+    def _adapt(self, norm_sigma: float, norm_q: float, norm_qdot: float) -> None:
+        """One forward-Euler step of (19)-(21) outside the dead zone, capped at v_hat_max."""
+        v0, v1, v2 = self._v_hat
+        dt = self.period_s
+        v_hat = [v0 + dt * norm_sigma, v1 + dt * norm_sigma * norm_q, v2 + dt * norm_sigma * norm_qdot * norm_qdot]
+        cap = self._v_hat_max
+        self._v_hat = v_hat if cap == math.inf else [min(v, cap) for v in v_hat]
 
     def signal_layout(self) -> dict[str, tuple[int, ...]]:
         """signals()' names and shapes, in signal_row()'s order."""
@@ -262,19 +341,9 @@ def _torque_rate(
 
 
 def _torque_rate_from_terms(terms: tuple[float, ...], tau: list[float], w: tuple[float, ...]) -> list[float]:
-    """_torque_rate from FloatTerms.terms on floats: M0^-1 (tau - h0) in closed form for two joints
-    (where a loop would cost more than the arithmetic), by Cholesky for any other n."""
+    """_torque_rate from FloatTerms.terms on floats, M0^-1 (tau - h0) by Cholesky (two joints: in
+    Sofntsm._two_joint_step, in closed form)."""
     n = len(tau)
-    if n == 2:
-        m11, m12, m22, h1, h2, md11, md12, md22, hd1, hd2 = terms
-        r1, r2 = tau[0] - h1, tau[1] - h2
-        det = m11 * m22 - m12 * m12
-        a1, a2 = (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det  # M0^-1 (tau - h0)
-        w1, w2 = w
-        return [
-            hd1 + md11 * a1 + md12 * a2 + m11 * w1 + m12 * w2,
-            hd2 + md12 * a1 + md22 * a2 + m12 * w1 + m22 * w2,
-        ]
     packed = n * (n + 1) // 2
     inertia = _unpacked(terms[:packed], n)
     h = terms[packed:packed + n]

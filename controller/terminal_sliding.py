@@ -29,12 +29,13 @@ class TerminalLambda:
         self.mu = mu
         self.gamma1 = (2.0 - ratio) * mu ** (ratio - 1.0)
         self.gamma2 = (ratio - 1.0) * mu ** (ratio - 2.0)
-        # per call, as plain locals: (ratio, ratio - 1, mu, gamma1, gamma2)
-        self._constants = (ratio, ratio - 1.0, mu, self.gamma1, self.gamma2)
+        # (ratio, ratio - 1, mu, gamma1, gamma2), unpacked into plain locals per call here and in
+        # controller.sofntsm's two-joint law
+        self.constants = (ratio, ratio - 1.0, mu, self.gamma1, self.gamma2)
 
     def evaluate(self, s: float, sdot: float, k1: float, k2: float) -> tuple[float, float, float]:
         """(sigma_bar, lambda(s), lambda_bar(s, sdot)) for one joint with gains k1, k2."""
-        ratio, ratio_less_one, mu, gamma1, gamma2 = self._constants
+        ratio, ratio_less_one, mu, gamma1, gamma2 = self.constants
         abs_s = abs(s)
         sig_s = copysign(abs_s**ratio, s)
         sigma_bar = sdot + k1 * s + k2 * sig_s  # sigma_bar_i below (9)

@@ -128,25 +128,26 @@ class TwoLinkArm:
         qd1, qd2 = qdot
         qdd1, qdd2 = qddot
         s2, c2 = math.sin(q2), math.cos(q2)
-        a_s2 = a * s2  # m2 l1 l2 sin q2, in C and in dM/dt
-        gravity2 = g2 * math.cos(q1 + q2)  # m2 l2 g cos(q1 + q2), in G1 and G2
+        q12 = q1 + q2
+        a_s2, a_c2, two_a_s2 = a * s2, a * c2, two_a * s2  # the factors M, C q', dM/dt and dh/dt share
+        gravity2 = g2 * math.cos(q12)  # m2 l2 g cos(q1 + q2), in G1 and G2
         a_s2_qd2 = a_s2 * qd2  # -dM12/dt: M depends on q2 only, through cos q2
         # d/dt of the gravity term shared by G1 and G2
-        gravity12_rate = g2 * math.sin(q1 + q2) * (qd1 + qd2)
+        gravity12_rate = g2 * math.sin(q12) * (qd1 + qd2)
         return (
             m11_rest + two_a * c2 + J1,  # M11
-            b + a * c2,  # M12 = M21
+            b + a_c2,  # M12 = M21
             m22,  # M22
             -a_s2 * (2.0 * qd1 + qd2) * qd2 + (g1 * math.cos(q1) + gravity2),  # h1 = (C q')1 + G1
             a_s2 * qd1 * qd1 + gravity2,  # h2 = (C q')2 + G2
             -2.0 * a_s2_qd2, -a_s2_qd2, 0.0,  # dM11/dt, dM12/dt, dM22/dt
             (  # dh1/dt
-                -a * c2 * qd2 * (2.0 * qd1 + qd2) * qd2
-                - two_a * s2 * (qdd1 * qd2 + qd1 * qdd2 + qd2 * qdd2)
+                -a_c2 * qd2 * (2.0 * qd1 + qd2) * qd2
+                - two_a_s2 * (qdd1 * qd2 + qd1 * qdd2 + qd2 * qdd2)
                 - g1 * math.sin(q1) * qd1
                 - gravity12_rate
             ),
-            a * c2 * qd2 * qd1 * qd1 + two_a * s2 * qd1 * qdd1 - gravity12_rate,  # dh2/dt
+            a_c2 * qd2 * qd1 * qd1 + two_a_s2 * qd1 * qdd1 - gravity12_rate,  # dh2/dt
         )
 
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
