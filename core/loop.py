@@ -14,7 +14,7 @@ from controller.base import Controller
 from controller.reference import Reference, ReferenceSample
 from core.events import Event
 from core.hardware import HardwareInterface, SafeStop
-from core.trace import APPLIED_TORQUE, Shape, Trace
+from core.trace import APPLIED_TORQUE, Shape, Trace, TraceSpillError
 
 
 @dataclass
@@ -176,7 +176,9 @@ def run_loop(controller: Controller, hardware: HardwareInterface, reference: Ref
     """Run n_steps control periods from t0 (s), recording per period the measured state, the reference,
     the command `tau`, the applied torque `tau_applied` (where the hardware tells it), the hardware's
     diagnostics and the controller's signals. A SafeStop (from the hardware or the torque check)
-    ends the run in the safe state with the trace kept up to the last complete period. Signals of
+    ends the run in the safe state with the trace kept up to the last complete period; so does a
+    spilled trace's file that cannot be written (TraceSpillError, a full disk), with the trace kept
+    up to the last period complete on disk. Signals of
     the same name from the loop, the hardware and the controller are a SignalClash, raised at the
     first period before any torque is written, the hardware stopped.
 
@@ -231,12 +233,18 @@ def run_loop(controller: Controller, hardware: HardwareInterface, reference: Ref
                 trace.record(k, values)
             if on_step is not None:
                 on_step(k)
+        trace.flush()  # a spilled trace's last periods: a full disk ends the run here, not in its outputs
     except SignalClash:
         hardware.stop()
         raise
-    except SafeStop as stop:
+    except (SafeStop, TraceSpillError) as stop:
         hardware.stop()
-        result.safe_stop = str(stop)
-        result.events.append(Event(trace["t"][-1] if trace.length else t0, f"safe stop: {stop}", "error"))
+        reasons = [str(stop)]
+        try:
+            trace.flush()
+        except TraceSpillError as late:  # the disk filled up as the run stopped
+            reasons.append(str(late))
+        result.safe_stop = "; ".join(reasons)
+        result.events.append(Event(trace["t"][-1] if trace.length else t0, f"safe stop: {result.safe_stop}", "error"))
     result.events = sorted(hardware.events() + result.events, key=lambda event: event.t_s)  # stable
     return result

@@ -24,8 +24,10 @@ a 1 h run's trace is at 1 kHz. The design's reasons:
 from __future__ import annotations
 
 import csv
+import errno
 import os
 import struct
+import tempfile
 import zipfile
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
@@ -48,6 +50,12 @@ _NPZ_ROWS_PER_CHUNK = 1 << 16  # rows of one signal written to trace.npz at a ti
 TRACE_MEMORY_BUDGET_BYTES = 64 * 1024**2
 SPILL_BLOCK_ROWS = 4096  # periods kept in memory between two writes to the spill file
 Columns = Mapping[str, tuple[int, int, Shape]]  # name -> (first column, width, shape)
+
+
+class TraceSpillError(OSError):
+    """The spill file could not be written (the disk full, an I/O error): the trace is cut to the periods
+    complete on disk before the failed write (the message says which, where, and why, in one line).
+    The run loop ends the run there as a safe stop."""
 
 
 class Trace:
@@ -73,6 +81,7 @@ class Trace:
         self._signals: tuple[int, dict[str, np.ndarray]] = (0, {})  # (for which length, views)
         self._spill: SpillFile | None = None
         self._block_start = 0  # spilled: the period of _data's first row
+        self._on_disk = 0  # spilled: the periods complete in the spill file
 
     @property
     def length(self) -> int:
@@ -99,7 +108,7 @@ class Trace:
             raise ValueError("the trace's layout is declared before its first period")
         if self._spill is not None:
             self._spill.close()
-        self._columns, self._data, self._spill = {}, np.empty((self.n_steps, 0)), None
+        self._columns, self._data, self._spill, self._on_disk = {}, np.empty((self.n_steps, 0)), None, 0
         self.__dict__.pop("record_row", None)  # the in-memory record_row again
         self._widen({name: tuple(shape) for name, shape in layout.items()})
 
@@ -154,28 +163,35 @@ class Trace:
 
     def _widen(self, layout: Mapping[str, Shape]) -> None:
         """Columns for new signals, NaN in the periods recorded so far; spilled from the width on
-        whose n_steps rows exceed the budget."""
+        whose n_steps rows exceed the budget (a spill file that cannot be made or written: a
+        TraceSpillError, the trace as it was)."""
         old_width = self._data.shape[1]
-        width = old_width
+        columns, width = dict(self._columns), old_width
         for name, shape in layout.items():
-            self._columns[name] = (width, int(np.prod(shape, dtype=int)), shape)
-            width += self._columns[name][1]
-        self._row_format = struct.Struct(f"={width}d")
+            columns[name] = (width, int(np.prod(shape, dtype=int)), shape)
+            width += columns[name][1]
         if self.n_steps * width * 8 <= self._budget:
             data = np.empty((self.n_steps, width))
             data[:self._length, :old_width] = self._data[:self._length]
             data[:self._length, old_width:] = np.nan
-            self._data = data
+            self._columns, self._row_format, self._data = columns, struct.Struct(f"={width}d"), data
             return
         self._sync()
-        old, spill = self._spill, SpillFile(self.n_steps, width, self._spill_folder)
-        for start in range(0, self._length, SPILL_BLOCK_ROWS):  # the periods so far, then NaN in new columns
-            stop = min(start + SPILL_BLOCK_ROWS, self._length)
-            rows = self._data[start:stop] if old is None else old.read(range(old_width), start, stop)
-            spill.write_rows(start, np.hstack([rows, np.full((stop - start, width - old_width), np.nan)]))
+        old, spill = self._spill, None
+        try:
+            spill = SpillFile(self.n_steps, width, self._spill_folder)
+            for start in range(0, self._length, SPILL_BLOCK_ROWS):  # the periods so far, then NaN in new columns
+                stop = min(start + SPILL_BLOCK_ROWS, self._length)
+                rows = self._data[start:stop] if old is None else old.read(range(old_width), start, stop)
+                spill.write_rows(start, np.hstack([rows, np.full((stop - start, width - old_width), np.nan)]))
+        except OSError as error:
+            if spill is not None:
+                spill.close()
+            raise self._spill_error(error, "making") from error
         if old is not None:
             old.close()
-        self._spill, self._block_start = spill, self._length
+        self._columns, self._row_format = columns, struct.Struct(f"={width}d")
+        self._spill, self._block_start, self._on_disk = spill, self._length, self._length
         self._data = np.empty((SPILL_BLOCK_ROWS, width))
         self.record_row = self._record_row_spilled
 
@@ -184,9 +200,32 @@ class Trace:
         self._block_start += SPILL_BLOCK_ROWS
 
     def _sync(self) -> None:
-        """The rows of the block in memory written to the spill file (kept in memory too)."""
-        if self._spill is not None and self._length > self._block_start:
-            self._spill.write_rows(self._block_start, self._data[:self._length - self._block_start])
+        """The rows of the block in memory not yet in the spill file written to it (kept in memory too).
+        A write that fails cuts the trace to the periods complete on disk: a TraceSpillError."""
+        if self._spill is None or self._length == self._on_disk:
+            return
+        try:
+            self._spill.write_rows(self._on_disk, self._data[self._on_disk - self._block_start:self._length - self._block_start])
+        except OSError as error:
+            recorded, self._length, self._signals = self._length, self._on_disk, (-1, {})
+            raise self._spill_error(error, "writing", recorded) from error
+        self._on_disk = self._length
+
+    def flush(self) -> None:
+        """A spilled trace's periods so far to its file: what the run loop calls when the run ends, so
+        that a full disk ends it there (TraceSpillError), not in the outputs after it."""
+        self._sync()
+
+    def _spill_error(self, error: OSError, doing: str, recorded: int | None = None) -> TraceSpillError:
+        folder = Path(self._spill_folder if self._spill_folder is not None else tempfile.gettempdir()).resolve()
+        where = f"{folder}{' (TMPDIR)' if self._spill_folder is None else ''}"
+        mount = next((parent for parent in (folder, *folder.parents) if os.path.ismount(parent)), folder)
+        code = errno.errorcode.get(error.errno, "") if error.errno else ""
+        kept = f"the trace keeps its {self._length} periods so far" if recorded is None else (
+            f"of {recorded} periods recorded the trace keeps the {self._length} complete on disk "
+            f"(up to period {self._length - 1})")
+        return TraceSpillError(f"{doing} the trace's spill file in {where}, on the file system at {mount}, failed: "
+                               f"{error.strerror or error}{f' ({code})' if code else ''}; {kept}")
 
     def __getstate__(self) -> dict:
         """A spilled trace pickles as a reader of its periods so far, without its file: the receiving

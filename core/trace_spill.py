@@ -14,6 +14,7 @@ multiprocessing.reduction.send_handle) and open a SpillFile.reopen there."""
 
 from __future__ import annotations
 
+import errno
 import os
 import tempfile
 from collections.abc import Sequence
@@ -52,14 +53,25 @@ class SpillFile:
         return (column * self.n_steps + row) * _ITEM
 
     def write_rows(self, first_row: int, rows: np.ndarray) -> None:
-        """rows: shape (m, width), periods first_row .. first_row + m - 1."""
+        """rows: shape (m, width), periods first_row .. first_row + m - 1. An OSError (ENOSPC, EIO) may
+        leave some of the columns written: the rows are complete on disk only if this returns."""
         by_column = np.ascontiguousarray(rows.T)
-        fd = self._file.fileno()
         for c in range(self.width):
-            os.pwrite(fd, by_column[c], self._offset(c, first_row))
+            self._write_at(by_column[c], self._offset(c, first_row))
 
-    def write_column(self, column: int, first_row: int, values: np.ndarray) -> None:
-        os.pwrite(self._file.fileno(), np.ascontiguousarray(values, dtype=np.float64), self._offset(column, first_row))
+    def _write_at(self, values: np.ndarray, offset: int) -> None:
+        """All of values' bytes at offset: a short write (the disk filling up mid-write) is retried
+        for the rest, and one that writes nothing is ENOSPC."""
+        written = os.pwrite(self._file.fileno(), values, offset)
+        if written == values.nbytes:
+            return
+        rest = memoryview(values).cast("B")[written:]
+        while rest:
+            offset += written
+            written = os.pwrite(self._file.fileno(), rest, offset)
+            if not written:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            rest = rest[written:]
 
     def read(self, columns: Sequence[int], start: int, stop: int) -> np.ndarray:
         """Periods start .. stop - 1 of the given columns, shape (stop - start, len(columns)), read into
