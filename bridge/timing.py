@@ -8,7 +8,6 @@ period, "RPDOs" the master's command frames."""
 from __future__ import annotations
 
 import gc
-import threading
 from array import array
 from dataclasses import dataclass, field
 from typing import Literal
@@ -34,41 +33,21 @@ def period_us(period_s: float) -> int:
     return us
 
 
-_freeze_lock = threading.Lock()
-_freezes = 0  # freeze_collector calls not yet released (several masters in one process: one per bus)
-_frozen_before = 0  # objects frozen when the first of them came (the CLI freezes its imports)
-
-
 def freeze_collector(collect: bool = True) -> None:
     """Before a real-time section: what exists now (the imported project, the set-up) is moved out of
     the garbage collector's reach (gc.freeze), so a full collection during the cyclic exchange scans
     only what the run allocates. Unfrozen, one full collection of the loaded project took 14 ms on a
     quiet machine: fourteen 1 ms periods with no SYNC served. collect False (lockstep, where the
     run's time counts, not its pauses): no collection first either; the garbage of the set-up waits
-    for release_collector. Nests: each call is undone by one release_collector."""
-    global _freezes, _frozen_before
-    with _freeze_lock:
-        if not _freezes:
-            _frozen_before = gc.get_freeze_count()
-        _freezes += 1
-        if collect:
-            gc.collect()
-        gc.freeze()
+    for release_collector."""
+    if collect:
+        gc.collect()
+    gc.freeze()
 
 
 def release_collector() -> None:
-    """After the real-time section: undoes one freeze_collector (one without it: nothing). The last
-    unfreezes, unless objects were frozen before the first (gc.unfreeze cannot tell them apart): a
-    process that froze its imports (the CLI: sofntsm.cli_common.imports_uncollected, so that no
-    collection touches the pages a forked trace writer shares) keeps them frozen, and with them what
-    the runs froze, until it exits."""
-    global _freezes
-    with _freeze_lock:
-        if not _freezes:
-            return
-        _freezes -= 1
-        if not _freezes and not _frozen_before:
-            gc.unfreeze()
+    """After the real-time section: the frozen objects are collectable again."""
+    gc.unfreeze()
 
 
 def percentiles_us(values_s) -> dict[str, float]:
