@@ -44,16 +44,6 @@ _log = logging.getLogger(__name__)
 _THREAD_LATE_S = 0.001  # a periodic task's thread sends what the channel's traffic has not within this of its due time
 
 
-class _Delivering(threading.local):
-    """How many receivers' locks this thread holds (a frame being handled): a send inside one serves no
-    periodic task, whose frame could go to a receiver whose lock this thread holds already."""
-
-    depth = 0
-
-
-_delivering = _Delivering()
-
-
 def _received_copy(msg: can.Message, data, timestamp: float, channel) -> can.Message:
     """What a queueing bus receives: the frame as sent, its data shared (bytes: immutable) or copied
     (bytearray). Every slot of can.Message set here, without Message.__init__'s checks and its
@@ -128,6 +118,11 @@ class _CyclicTask(can.broadcastmanager.ModifiableCyclicTaskABC, can.broadcastman
         time moved on) before it goes, so that the task's thread, late, does not send it again."""
         due = self.due
         if now < due or self._stopped.is_set():
+            return
+        bus = self._bus
+        if any(lock.locked() for _, lock in (bus._route or bus._make_route())[1]):
+            # a receiver of the frame busy: perhaps in this very thread (a frame being handled, a drive's
+            # watchdog), which would wait for itself; left to the next send or to the task's thread
             return
         self.due = self._after(due, now)
         self._bus._cyclic.refresh()  # before the send, which checks the channel's due times again
@@ -208,22 +203,17 @@ class LockstepBus(can.BusABC):
 
         with lock:
             self.set_receiver(deliver, lock)
-            self._drain_to(on_frame, locked=True)
+            self._drain_to(on_frame)
         try:
             yield
         finally:
             self.set_receiver(None, None)
             with lock:
-                self._drain_to(on_frame, locked=True)
+                self._drain_to(on_frame)
 
-    def _drain_to(self, on_frame: Callable[[can.Message], None], locked: bool = False) -> None:
-        """The queued frames to on_frame (locked: holding the receiver's lock meanwhile)."""
-        _delivering.depth += locked
-        try:
-            while not self._queue.empty():
-                on_frame(self._queue.get_nowait())
-        finally:
-            _delivering.depth -= locked
+    def _drain_to(self, on_frame: Callable[[can.Message], None]) -> None:
+        while not self._queue.empty():
+            on_frame(self._queue.get_nowait())
 
     def _reroute(self) -> None:
         """The channel changed: every bus works out its route again at its next send (holding _channels_lock)."""
@@ -242,7 +232,7 @@ class LockstepBus(can.BusABC):
         if self._is_shutdown:
             raise can.CanOperationError(f"{self.channel_info} is shut down")
         now = _time()
-        if now >= self._cyclic.next_due and not _delivering.depth:  # a periodic frame is due: it goes first
+        if now >= self._cyclic.next_due:  # a periodic frame is due: it goes first
             self._cyclic.serve(now)
         queued, receivers = self._route or self._make_route()
         if queued:  # queued first: a listener sees the frame before the answers to it
@@ -254,11 +244,7 @@ class LockstepBus(can.BusABC):
         for receiver, lock in receivers:
             msg.timestamp = now
             with lock:
-                _delivering.depth += 1
-                try:
-                    receiver(msg)
-                finally:
-                    _delivering.depth -= 1
+                receiver(msg)
 
     def _send_periodic_internal(self, msgs, period: float, duration: float | None = None, autostart: bool = True,
                                 modifier_callback: Callable[[can.Message], None] | None = None) -> _CyclicTask:

@@ -51,8 +51,8 @@ def test_a_live_drive_whose_producer_thread_stalls_is_not_lost(paper, config, st
         handled = setup.master.report()["frames_received"]["handled"]["heartbeat"]
     assert result.safe_stop is None, result.safe_stop
     assert elapsed > 1.0  # several heartbeat timeouts
-    assert stalled_producer_threads["master"] >= 2 * 5  # two drives, a heartbeat per 100 ms of the run
-    assert handled >= stalled_producer_threads["master"] - 2  # those sent in the run's last moments may wait
+    assert stalled_producer_threads["master"] >= 2 * 10  # two drives, a heartbeat per 100 ms of the run
+    assert handled >= 2 * 10  # the master took them in the run
 
 
 def test_a_drive_whose_heartbeat_stops_is_still_lost(paper, config, stalled_producer_threads):
