@@ -62,9 +62,12 @@ class DriveThread:
 
     def stop(self, timeout_s: float = 5.0) -> None:
         self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout_s)
-            self._thread = None
+        thread, self._thread = self._thread, None
+        if thread is not None:
+            try:
+                thread.join(timeout_s)
+            except RuntimeError:  # start() cut short by a signal before the thread ran: it ends on _stop if it runs
+                pass
 
 
 class InProcessBus:
